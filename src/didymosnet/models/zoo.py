@@ -1,0 +1,156 @@
+"""Model zoo: every network of the paper by name (paper, "Network Architecture", appendix).
+
+==================  =========================================================
+``hynet``           HyNet (Tian et al. 2020): 7 convs, the last 8×8; 128-D float
+``baseline``        HyNet with conv7 → 2·Conv(2,2)+Conv(2,1); full precision
+``didymosnet``      baseline with conv2–conv6 binary (first and the 2×2 head FP)
+``didymosnet_pm``   DidymosNet±: didymosnet with a 256-bit sign() descriptor
+``didymosnet_pmp``  DidymosNet±': every conv binary except the first
+``didymosnet_scale_k``    didymosnet with γ = λ_k (appendix ablation)
+``didymosnet_scale_ijk``  didymosnet with γ = α_i·β_j·λ_k (appendix ablation)
+==================  =========================================================
+
+"Layers 2–6" are HyNet's conv2…conv6; the paper's MFLOPs (2.84 for
+didymosnet, 1.49 for ±') fix that the three 2×2 head convs stay full precision
+in DidymosNet and DidymosNet± and are binary in ±' (see docs/models.md).
+The three 2×2 convs keep HyNet's ``bias=True`` of conv1–6 (HyNet's 8×8 conv7 has
+none); with FRN's learned per-channel ε this reproduces the paper's model sizes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from ..errors import UserError
+from .descriptor import ConvSpec, DescriptorNet, NetSpec
+
+WEIGHTS_FORMAT = "didymosnet-weights"
+WEIGHTS_VERSION = 1
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+
+
+def _trunk(binary: bool) -> tuple[ConvSpec, ...]:
+    """HyNet conv1–conv6 (3×3); conv2–conv6 binary when ``binary``."""
+    chans = [(1, 32, 1), (32, 32, 1), (32, 64, 2), (64, 64, 1), (64, 128, 2), (128, 128, 1)]
+    return tuple(ConvSpec(ci, co, 3, s, 1, binary=binary and i > 0) for i, (ci, co, s) in enumerate(chans))
+
+
+def _spec(conv7: str, trunk_binary: bool, head_binary: bool = False, dim: int = 128,
+          binary_descriptor: bool = False, scaling: str = "none") -> NetSpec:
+    blocks = _trunk(trunk_binary)
+    if conv7 == "8x8":
+        head = ConvSpec(128, dim, 8, 1, 0, bias=False)
+    else:  # 2·Conv(2,2) + Conv(2,1)
+        blocks += (ConvSpec(128, 128, 2, 2, 0, binary=head_binary),
+                   ConvSpec(128, 128, 2, 2, 0, binary=head_binary))
+        head = ConvSpec(128, dim, 2, 1, 0, binary=head_binary)
+    return NetSpec(blocks=blocks, head=head, binary_descriptor=binary_descriptor, scaling=scaling)
+
+
+SPECS: dict[str, NetSpec] = {
+    "hynet": _spec("8x8", trunk_binary=False),
+    "baseline": _spec("2x2", trunk_binary=False),
+    "didymosnet": _spec("2x2", trunk_binary=True),
+    "didymosnet_pm": _spec("2x2", trunk_binary=True, dim=256, binary_descriptor=True),
+    "didymosnet_pmp": _spec("2x2", trunk_binary=True, head_binary=True, dim=256, binary_descriptor=True),
+    "didymosnet_scale_k": _spec("2x2", trunk_binary=True, scaling="k"),
+    "didymosnet_scale_ijk": _spec("2x2", trunk_binary=True, scaling="ijk"),
+}
+
+
+def list_models() -> list[str]:
+    """Names of all zoo models."""
+    return list(SPECS)
+
+
+def get_spec(name: str) -> NetSpec:
+    try:
+        return SPECS[name]
+    except KeyError:
+        raise UserError(f"unknown model {name!r}; valid models: {', '.join(SPECS)}") from None
+
+
+def build_model(name: str, **overrides) -> DescriptorNet:
+    """A freshly initialised (train-mode) model; ``overrides`` replace NetSpec fields (e.g. dropout)."""
+    spec = get_spec(name)
+    if overrides:
+        bad = set(overrides) - set(NetSpec.__dataclass_fields__)
+        if bad:
+            raise UserError(f"unknown model option(s) {sorted(bad)} for {name!r}")
+        spec = replace(spec, **overrides)
+    return DescriptorNet(spec, name=name)
+
+
+def _state_checksum(state_dict: dict) -> str:
+    h = hashlib.sha256()
+    for k in sorted(state_dict):
+        v = state_dict[k]
+        h.update(k.encode())
+        h.update(str(v.dtype).encode())
+        h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def save_weights(model: DescriptorNet, path, meta: dict | None = None) -> Path:
+    """Write a versioned, checksummed weights file atomically (tmp + rename)."""
+    path = Path(path)
+    sd = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    blob = {"format": WEIGHTS_FORMAT, "version": WEIGHTS_VERSION, "model": model.name,
+            "state_dict": sd, "checksum": _state_checksum(sd), "meta": dict(meta or {})}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(blob, tmp)
+    tmp.replace(path)
+    return path
+
+
+def load_weights(model: DescriptorNet, path) -> dict:
+    """Load a weights file into ``model`` (strict); returns its metadata.
+
+    Raises UserError for a truncated/corrupt file, another format or version,
+    another model's weights, or a checksum mismatch. Never loads partially.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"weights file not found: {path}")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated zip, pickle garbage, ...
+        raise UserError(f"cannot read weights file {path}: {type(e).__name__}: {str(e).splitlines()[0][:120]}") from None
+    if not isinstance(blob, dict) or blob.get("format") != WEIGHTS_FORMAT:
+        raise UserError(f"{path} is not a didymosnet weights file")
+    if blob.get("version") != WEIGHTS_VERSION:
+        raise UserError(f"{path}: weights format version {blob.get('version')} is not supported (expected {WEIGHTS_VERSION})")
+    if blob.get("model") != model.name:
+        raise UserError(f"{path} holds weights for model {blob.get('model')!r}, not {model.name!r}")
+    sd = blob["state_dict"]
+    if _state_checksum(sd) != blob.get("checksum"):
+        raise UserError(f"{path}: checksum mismatch (corrupt weights file)")
+    try:
+        model.load_state_dict(sd, strict=True)
+    except RuntimeError as e:
+        raise UserError(f"{path}: weights do not fit model {model.name!r}: {str(e).splitlines()[0][:160]}") from None
+    return dict(blob.get("meta", {}))
+
+
+def pretrained_path(name: str) -> Path:
+    return WEIGHTS_DIR / f"{name}.pt"
+
+
+def load_model(name: str, pretrained: bool = False, weights=None, device=None) -> DescriptorNet:
+    """A zoo model in eval mode; ``pretrained`` loads the shipped weights, ``weights`` a file."""
+    model = build_model(name)
+    if weights is not None:
+        load_weights(model, weights)
+    elif pretrained:
+        p = pretrained_path(name)
+        if not p.is_file():
+            raise UserError(f"no pretrained weights are shipped for {name!r} (expected {p})")
+        load_weights(model, p)
+    if device is not None:
+        model = model.to(device)
+    return model.eval()
