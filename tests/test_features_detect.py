@@ -1,0 +1,67 @@
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from didymosnet.features.detect import Keypoints, detect, detect_fast, detect_sift
+
+
+def _texture(n=257, seed=0):
+    rng = np.random.default_rng(seed)
+    img = cv2.GaussianBlur((rng.random((n, n)) * 255).astype(np.uint8), (0, 0), 2)
+    return cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX)
+
+
+def test_empty_image():
+    for det in (detect_sift, detect_fast):
+        kp = det(np.zeros((64, 64), np.uint8), 100)
+        assert len(kp) == 0 and kp.xy.shape == (0, 2) and kp.scale.shape == (0,)
+        assert len(kp.to_cv()) == 0 and len(kp.select(np.zeros(0, int))) == 0
+
+
+@pytest.mark.parametrize("name", ["sift", "fast"])
+def test_rotation_90_conventions(name):
+    """np.rot90 turns the image 90° counter-clockwise on screen: keypoint (x, y) moves
+    to (y, W-1-x) and the math-convention angle must grow by +90°."""
+    img = _texture()
+    kp = detect(img, name, 300)
+    kp2 = detect(np.ascontiguousarray(np.rot90(img)), name, 300)
+    pred = np.stack([kp.xy[:, 1], img.shape[1] - 1 - kp.xy[:, 0]], 1)
+    d, j = cKDTree(kp2.xy).query(pred)
+    ok = d < 0.05  # also checks there is no half-pixel bias (SIFT precise upscale)
+    # ORB's higher pyramid levels are resized to rounded sizes, so are not exactly
+    # rotation-covariant: judge FAST on its full-resolution level
+    base = kp.octave == 0 if name == "fast" else np.ones(len(kp), bool)
+    assert ok[base].mean() > 0.3
+    ok &= base
+    da = np.degrees(np.angle(np.exp(1j * (kp2.angle[j[ok]] - kp.angle[ok]))))
+    assert np.median(da) == pytest.approx(90, abs=2)
+    assert np.mean(np.abs(da - 90) < 5) > 0.6
+    assert np.allclose(kp2.scale[j[ok]], kp.scale[ok], rtol=0.05)
+
+
+def test_scale_definitions():
+    img = _texture(512)
+    sk = cv2.SIFT_create(200, enable_precise_upscale=True).detect(img, None)
+    kp = Keypoints.from_cv(sk, "sift")
+    assert np.allclose(np.sort(kp.scale), np.sort([k.size / 2 for k in sk]))
+    assert np.allclose(np.sort(kp.patch_side), np.sort([8 * k.size for k in sk]))
+    f = detect_fast(img, 500)
+    # ORB pyramid: eta = 1.2**level, size = 31*eta
+    assert np.allclose(f.scale, 1.2 ** f.octave, rtol=1e-4)
+    assert len(np.unique(f.octave)) > 2
+    assert np.allclose(f.patch_side, 31 * f.scale)
+    # round trip through OpenCV keypoints
+    back = Keypoints.from_cv(kp.to_cv(), "sift")
+    assert np.allclose(back.xy, kp.xy) and np.allclose(back.scale, kp.scale)
+    assert np.allclose(np.cos(back.angle - kp.angle), 1, atol=1e-5)
+    assert np.array_equal(back.octave, kp.octave)
+
+
+def test_deterministic_and_count():
+    img = _texture(400, 1)
+    a, b = detect_sift(img, 150), detect_sift(img, 150)
+    assert np.array_equal(a.xy, b.xy) and np.array_equal(a.angle, b.angle)
+    assert 100 <= len(a) <= 220  # n_features, plus extra orientations
+    assert np.all(np.diff(a.score) <= 0)
+    assert np.all(np.abs(a.angle) <= np.pi + 1e-6)
