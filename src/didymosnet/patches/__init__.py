@@ -1,1 +1,21 @@
-"""patches stage."""
+"""patches stage: ground-truth patch datasets from posed scenes (no torch).
+
+Procedure (paper, "Dataset Generation"): pairs within 60° perspective change
+(:mod:`.pairs`), SIFT/FAST keypoints, ground-truth correspondences through range maps
+and poses with 3 px / bijective / 25 % scale checks (:mod:`.correspond`), tracks
+(:mod:`.tracks`), 32×32 patches in one HDF5 file and fast training batches
+(:mod:`.storage`). :func:`make_patches` runs it all (:mod:`.build`).
+"""
+
+from .build import default_conf, format_stats, make_patches, resolve_conf
+from .correspond import REASONS, ImageKeypoints, PairResult, View, image_keypoints, match_pair
+from .pairs import perspective_matrix, select_pairs
+from .storage import PairSampler, PatchDataset, track_pairs
+from .tracks import build_tracks, scale_check_tracks, union_find
+
+__all__ = [
+    "make_patches", "default_conf", "resolve_conf", "format_stats",
+    "REASONS", "View", "ImageKeypoints", "PairResult", "image_keypoints", "match_pair",
+    "select_pairs", "perspective_matrix", "build_tracks", "scale_check_tracks", "union_find",
+    "PatchDataset", "PairSampler", "track_pairs",
+]

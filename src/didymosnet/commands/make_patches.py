@@ -1,0 +1,53 @@
+"""``didymosnet make-patches``: ground-truth patch dataset (HDF5) from posed scenes."""
+
+NAME = "make-patches"
+HELP = "build a 32x32 patch dataset with ground-truth tracks from rendered/posed scenes"
+DESCRIPTION = """Detect keypoints (SIFT, or FAST for the binary models) in every image of each
+scene, find ground-truth correspondences between image pairs within --max-perspective
+degrees from the poses and range maps (3 px, bijective, 25 % scale check), group them
+into tracks and write 32x32 patches (16 eta SIFT / 31 eta FAST) to one HDF5 file.
+Prints the number of keypoints rejected for each reason."""
+EPILOG = """example:
+  didymosnet render --body bennu --n-images 40 --size 512 --out scenes/bennu --seed 0
+  didymosnet make-patches scenes/bennu --out bennu_sift.h5 --seed 0
+  didymosnet make-patches scenes/bennu --out bennu_fast.h5 --detector fast
+  didymosnet make-patches scenes/bennu --out bennu_sift.h5 --resume   # after an interruption
+"""
+
+
+def add_arguments(p):
+    p.add_argument("scenes", nargs="+", metavar="SCENE_DIR", help="scene folders (didymosnet render output)")
+    p.add_argument("--out", required=True, metavar="FILE.h5", help="output patch file")
+    p.add_argument("--detector", choices=("sift", "fast"), default="sift",
+                   help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)")
+    p.add_argument("--n-features", type=int, default=2000, help="keypoints per image (default 2000)")
+    p.add_argument("--max-perspective", type=float, default=60.0,
+                   help="largest relative rotation between paired images, degrees (default 60)")
+    p.add_argument("--max-pairs", type=int, default=None, help="random subset of pairs per scene")
+    p.add_argument("--max-px", type=float, default=3.0, help="correspondence tolerance, pixels (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted build (FILE.h5.partial)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args) -> int:
+    import json
+    import sys
+
+    from ..patches.build import format_stats, make_patches
+
+    conf = {"detector": args.detector, "n_features": args.n_features,
+            "max_perspective": args.max_perspective, "max_pairs": args.max_pairs,
+            "max_px": args.max_px, "seed": args.seed}
+    log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
+                         workers=args.workers, progress=not args.quiet, log=log)
+    if args.json:
+        print(json.dumps(stats, indent=1))
+    else:
+        print(format_stats(stats))
+        print(f"wrote {args.out}")
+    return 0

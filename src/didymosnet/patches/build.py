@@ -1,0 +1,417 @@
+"""Building a patch dataset from posed scenes (paper, "Dataset Generation").
+
+Per scene: (1) detect keypoints in every image (SIFT, or FAST for the binary models) and
+attach their ground-truth range/point/GSD; (2) for every image pair within
+``max_perspective`` find the ground-truth correspondences
+(:func:`didymosnet.patches.correspond.match_pair`); (3) group them into tracks, run the
+per-track scale check, cut the 32×32 patches (16η SIFT, 31η FAST) and append them to the
+HDF5 file (:mod:`didymosnet.patches.storage`).
+
+Interruption and resume: the file is written as ``OUT.partial`` (attr ``complete=False``)
+and renamed to ``OUT`` only when every scene is done. Finished stages are checkpointed in
+``OUT.partial.work/``: keypoints per scene, finished pairs in chunks, and finished
+scenes in the file's ``done_scenes`` attr; ``resume=True`` continues from there (the
+configuration and scene list must be unchanged).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from .correspond import REASONS, ImageKeypoints, View, image_keypoints, match_pair
+from .pairs import select_pairs
+from .storage import FORMAT, FORMAT_VERSION, PatchWriter
+from .tracks import build_tracks, scale_check_tracks
+
+VERSION = 1
+
+default_conf = {
+    "detector": "sift",        # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
+    "n_features": 2000,        # keypoints per image
+    "max_perspective": 60.0,   # degrees, pairs above are not matched
+    "min_perspective": 0.0,
+    "max_pairs": None,         # per scene, random subset (None = all)
+    "max_px": 3.0,             # correspondence tolerance, pixels
+    "occlusion_tol": 0.01,     # relative range disagreement that means "occluded"
+    "scale_tol": 0.25,         # relative scale tolerance (Brown et al. 2010)
+    "patch_size": 32,
+    "border": "replicate",
+    "upright": False,
+    "seed": 0,
+}
+
+
+def resolve_conf(conf: dict | None = None, **overrides) -> dict:
+    """``default_conf`` updated with ``conf`` and keyword overrides; unknown keys raise."""
+    out = dict(default_conf)
+    for src in (conf or {}, overrides):
+        for k, v in src.items():
+            if k not in default_conf:
+                raise UserError(f"unknown patch-dataset option {k!r}; known: {', '.join(default_conf)}")
+            out[k] = v
+    if out["detector"] not in ("sift", "fast"):
+        raise UserError(f"detector must be 'sift' or 'fast', got {out['detector']!r}")
+    return out
+
+
+# --------------------------------------------------------------------------- workers
+# Process-pool workers are forked after the parent fills _G (copy-on-write).
+_G: dict = {}
+
+
+def _load_u8(scene, image_id):
+    from ..features.io import to_uint8
+
+    return to_uint8(scene.load_image(image_id))
+
+
+def _detect_worker(i):
+    import cv2
+
+    from ..features.detect import detect
+
+    cv2.setNumThreads(1)
+    scene, conf = _G["scene"], _G["conf"]
+    iid = scene.image_ids[i]
+    kp = detect(_load_u8(scene, iid), conf["detector"], conf["n_features"])
+    ik = image_keypoints(kp, _G["views"][i])
+    return i, {"xy": ik.kp.xy, "scale": ik.kp.scale, "angle": ik.kp.angle, "score": ik.kp.score,
+               "octave": ik.kp.octave}
+
+
+def _pair_worker(p):
+    conf = _G["conf"]
+    i, j = _G["pairs"][p]
+    r = match_pair(_G["kps"][i], _G["kps"][j], _G["views"][i], _G["views"][j], conf["max_px"],
+                   conf["occlusion_tol"], conf["scale_tol"])
+    return p, r
+
+
+def _cut_worker(task):
+    import cv2
+
+    from ..features.cut import cut_keypoints
+
+    cv2.setNumThreads(1)
+    i, sel = task
+    conf = _G["conf"]
+    kp = _G["kps"][i].kp.select(sel)
+    img = _load_u8(_G["scene"], _G["scene"].image_ids[i])
+    return i, cut_keypoints(img, kp, out=conf["patch_size"], upright=conf["upright"],
+                            border=conf["border"])
+
+
+def _map(fn, items, workers, desc, progress, chunksize=1):
+    """Ordered-by-completion map over a fork pool (or inline when workers <= 1)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(items), desc=desc, disable=not progress, leave=False, smoothing=0.05)
+    try:
+        if workers <= 1 or len(items) <= 1:
+            for it in items:
+                yield fn(it)
+                bar.update()
+        else:
+            import multiprocessing as mp
+
+            with mp.get_context("fork").Pool(workers) as pool:
+                for res in pool.imap_unordered(fn, items, chunksize=chunksize):
+                    yield res
+                    bar.update()
+    finally:
+        bar.close()
+
+
+# --------------------------------------------------------------------------- checkpoints
+def _save_npz(path: Path, **arrays):
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def _no_depth_error(scene):
+    return UserError(f"scene {scene.root} has no depth maps: render them with "
+                     f"`didymosnet render --scene {scene.root} --mesh FILE --depth-only`")
+
+
+def _open_scene(path):
+    try:
+        from ..scenes import load_scene
+    except ImportError:  # pragma: no cover - until scenes/__init__ re-exports it
+        from ..scenes.scene import load_scene
+    return load_scene(path)
+
+
+def _scene_views(scene):
+    from ..features.detect import Keypoints  # noqa: F401  (import check, no torch)
+
+    if not scene.has_depth:
+        raise _no_depth_error(scene)
+    views = []
+    for iid in scene.image_ids:
+        R, t = scene.pose(iid)
+        views.append(View(scene.camera(iid), R, t, scene.load_depth(iid), scene.load_mask(iid)))
+    return views
+
+
+def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log):
+    """Stages 1–2 for one scene; returns (kps, pair results dict, pairs, angles)."""
+    from ..features.detect import Keypoints
+
+    views = _scene_views(scene)
+    n = len(scene.image_ids)
+    _G.clear()
+    _G.update(scene=scene, conf=conf, views=views)
+    kp_file = work / f"s{k:03d}_keypoints.npz"
+    if kp_file.is_file():
+        z = np.load(kp_file)
+        raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave")}
+               for i in range(n)}
+    else:
+        raw = dict(_map(_detect_worker, list(range(n)), workers, f"{scene.body}: detect", progress))
+        _save_npz(kp_file, **{f"{i}_{f}": v for i, d in raw.items() for f, v in d.items()})
+    kps = []
+    for i in range(n):
+        kp = Keypoints(raw[i]["xy"], raw[i]["scale"], raw[i]["angle"], raw[i]["score"],
+                       raw[i]["octave"], conf["detector"])
+        kps.append(image_keypoints(kp, views[i]))
+    R = np.stack([v.R for v in views]) if views else np.zeros((0, 3, 3))
+    pairs, angles = select_pairs(R, conf["max_perspective"], conf["min_perspective"],
+                                 conf["max_pairs"], seed=[conf["seed"], k])
+    # finished pairs from earlier runs
+    results: dict[int, tuple] = {}
+    for f in sorted(work.glob(f"s{k:03d}_pairs_*.npz")):
+        z = np.load(f)
+        counts = z["counts"]
+        for q, p in enumerate(z["pair"]):
+            sl = slice(z["offs"][q], z["offs"][q + 1])
+            results[int(p)] = (z["ia"][sl], z["ib"][sl], z["res"][sl], counts[q])
+    todo = [p for p in range(len(pairs)) if p not in results]
+    if results:
+        log(f"{scene.root}: resuming, {len(results)} of {len(pairs)} pairs already done")
+    _G.update(kps=kps, pairs=pairs)
+    buf: list = []
+    last = time.monotonic()
+    chunk_id = len(list(work.glob(f"s{k:03d}_pairs_*.npz")))
+
+    def flush():
+        nonlocal buf, chunk_id, last
+        if not buf:
+            return
+        offs = np.cumsum([0] + [len(r.ia) for _, r in buf])
+        _save_npz(work / f"s{k:03d}_pairs_{chunk_id:05d}.npz",
+                  pair=np.array([p for p, _ in buf], np.int64), offs=offs,
+                  ia=np.concatenate([r.ia for _, r in buf]).astype(np.int64),
+                  ib=np.concatenate([r.ib for _, r in buf]).astype(np.int64),
+                  res=np.concatenate([r.residual for _, r in buf]).astype(np.float32),
+                  counts=np.array([[r.counts[c] for c in REASONS] for _, r in buf], np.int64))
+        chunk_id += 1
+        buf = []
+        last = time.monotonic()
+
+    for p, r in _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
+                     chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1))):
+        results[p] = (r.ia, r.ib, r.residual, np.array([r.counts[c] for c in REASONS]))
+        buf.append((p, r))
+        if len(buf) >= 256 or time.monotonic() - last > 30:
+            flush()
+    flush()
+    return views, kps, results, pairs, angles
+
+
+def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: PatchWriter,
+                  track_offset: int, workers: int, progress: bool):
+    """Stage 3: tracks, scale check, patches; appends to ``writer``. Returns scene stats."""
+    n = len(kps)
+    sizes = np.array([len(x.kp) for x in kps], np.int64)
+    offset = np.r_[0, np.cumsum(sizes)]
+    node_image = np.repeat(np.arange(n), sizes)
+    counts = np.zeros(len(REASONS), np.int64)
+    ea, eb, eres, eang = [], [], [], []
+    skipped = 0
+    for p in range(len(pairs)):
+        ia, ib, res, c = results[p]
+        counts += np.asarray(c, np.int64)
+        if len(ia) == 0:
+            skipped += 1
+            continue
+        i, j = pairs[p]
+        ea.append(offset[i] + ia)
+        eb.append(offset[j] + ib)
+        eres.append(res)
+        eang.append(np.full(len(ia), angles[p], np.float32))
+    cat = (lambda x, dt: np.concatenate(x).astype(dt) if x else np.zeros(0, dt))
+    ea, eb = cat(ea, np.int64), cat(eb, np.int64)
+    eres, eang = cat(eres, np.float32), cat(eang, np.float32)
+    node_xy = np.concatenate([x.kp.xy for x in kps]) if n else np.zeros((0, 2))
+    nodes, tid, tstats = build_tracks(node_image, ea, eb, node_xy)
+    img_of = node_image[nodes]
+    kp_of = nodes - offset[img_of]
+    scale = np.array([kps[i].kp.scale[j] for i, j in zip(img_of, kp_of)], np.float64)
+    gsd = np.array([kps[i].gsd[j] for i, j in zip(img_of, kp_of)], np.float64)
+    keep, _ = scale_check_tracks(tid, scale, gsd, conf["scale_tol"],
+                                 np.random.default_rng([conf["seed"], k, 1]))
+    n_scale_rej = int((~keep).sum())
+    nodes, tid, img_of, kp_of = nodes[keep], tid[keep], img_of[keep], kp_of[keep]
+    _, tid = np.unique(tid, return_inverse=True)
+    # patches: cut per image
+    tasks = [(i, kp_of[img_of == i]) for i in range(n) if np.any(img_of == i)]
+    _G.update(kps=kps)
+    cut = dict(_map(_cut_worker, tasks, workers, f"{scene.body}: cut", progress))
+    first_img = writer.add_images(k, scene.image_ids, np.stack([v.R for v in views]),
+                                  np.stack([scene.center(i) for i in scene.image_ids]),
+                                  [scene.names[i] for i in scene.image_ids])
+    row_of_node = np.full(int(offset[-1]), -1, np.int64)
+    first_row = writer.n_patches
+    for i, sel in tasks:
+        m = img_of == i
+        ik = kps[i]
+        row = writer.add_patches(cut[i], track=tid[m] + track_offset,
+                                 image_index=np.full(m.sum(), first_img + i),
+                                 scene=np.full(m.sum(), k), image_id=np.full(m.sum(), scene.image_ids[i]),
+                                 xy=ik.kp.xy[sel], scale=ik.kp.scale[sel], angle=ik.kp.angle[sel],
+                                 gsd=ik.gsd[sel])
+        row_of_node[nodes[m]] = row + np.arange(m.sum())
+    ra, rb = row_of_node[ea], row_of_node[eb]
+    ok = (ra >= 0) & (rb >= 0)
+    writer.add_edges(a=ra[ok], b=rb[ok], residual=eres[ok], perspective=eang[ok])
+    stats = {"body": scene.body, "scene": str(scene.root), "images": n,
+             "keypoints": int(sizes.sum()), "pairs": int(len(pairs)), "pairs_skipped": skipped,
+             "reasons": {r: int(c) for r, c in zip(REASONS, counts)},
+             "track_conflict_patches": tstats["conflict_patches"],
+             "track_duplicates": tstats["duplicates"],
+             "scale_mismatch_track": n_scale_rej,
+             "tracks": int(tid.max() + 1) if len(tid) else 0,
+             "patches": int(writer.n_patches - first_row),
+             "correspondences": int(ok.sum()),
+             "residual_px_median": float(np.median(eres[ok])) if ok.any() else None,
+             "residual_px_p90": float(np.percentile(eres[ok], 90)) if ok.any() else None}
+    return stats
+
+
+def _sum_stats(per_scene: list[dict]) -> dict:
+    tot = {"images": 0, "keypoints": 0, "pairs": 0, "pairs_skipped": 0, "tracks": 0, "patches": 0,
+           "correspondences": 0, "track_conflict_patches": 0, "track_duplicates": 0, "scale_mismatch_track": 0,
+           "reasons": dict.fromkeys(REASONS, 0)}
+    for s in per_scene:
+        for key in tot:
+            if key == "reasons":
+                for r in REASONS:
+                    tot["reasons"][r] += s["reasons"][r]
+            else:
+                tot[key] += s[key]
+    return tot
+
+
+def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False,
+                 overwrite: bool = False, workers: int = 2, progress: bool = True, log=print) -> dict:
+    """Build a patch dataset file ``out`` from scene folders; returns the stats dict.
+
+    See the module docstring for the procedure and for ``resume``. ``workers``: processes
+    for detection, pair matching and cutting.
+    """
+    import h5py
+
+    t0 = time.monotonic()
+    conf = resolve_conf(conf)
+    out = Path(out)
+    scene_dirs = [str(Path(s).resolve()) for s in scene_dirs]
+    if not scene_dirs:
+        raise UserError("no scene folders given")
+    if out.exists() and not overwrite:
+        raise UserError(f"{out} already exists (use --overwrite to replace it)")
+    partial = out.with_name(out.name + ".partial")
+    work = out.with_name(out.name + ".partial.work")
+    scenes = [_open_scene(d) for d in scene_dirs]  # fail early on bad folders
+    for s in scenes:
+        if not s.has_depth:
+            raise _no_depth_error(s)
+    conf_json = json.dumps(conf, sort_keys=True)
+    per_scene: list[dict] = []
+    elapsed_before = 0.0
+    if resume and partial.is_file():
+        try:
+            with h5py.File(partial, "r") as f:
+                if f.attrs.get("config") != conf_json or json.loads(f.attrs["scenes"]) != scene_dirs:
+                    raise UserError(f"{partial}: was started with another configuration or scene "
+                                    f"list; delete it or rerun with the same options")
+                per_scene = json.loads(f.attrs.get("scene_stats", "[]"))
+                elapsed_before = float(f.attrs.get("build_seconds", 0.0))
+        except OSError as e:
+            raise UserError(f"{partial} is unreadable ({e}); delete it and start again") from None
+        log(f"resuming {partial}: {len(per_scene)} of {len(scenes)} scenes done")
+    else:
+        if partial.exists():
+            log(f"removing stale {partial} (pass --resume to continue it)")
+            partial.unlink()
+        shutil.rmtree(work, ignore_errors=True)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with h5py.File(partial, "w") as f:
+            PatchWriter(f, create=True, out=conf["patch_size"])
+            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, builder_version=VERSION,
+                           complete=False, detector=conf["detector"], seed=conf["seed"],
+                           config=conf_json, scenes=json.dumps(scene_dirs),
+                           bodies=json.dumps([s.body for s in scenes]), scene_stats="[]",
+                           n_patches=0, n_images=0, n_edges=0, track_offset=0, build_seconds=0.0)
+    work.mkdir(parents=True, exist_ok=True)
+    for k, scene in enumerate(scenes):
+        if k < len(per_scene):
+            continue
+        ts = time.monotonic()
+        views, kps, results, pairs, angles = _process_scene(k, scene, conf, work, workers, progress, log)
+        with h5py.File(partial, "a") as f:
+            w = PatchWriter(f, create=False)
+            # undo a scene that was being appended when a previous run died
+            w.truncate(int(f.attrs["n_patches"]), int(f.attrs["n_images"]), int(f.attrs["n_edges"]))
+            st = _finish_scene(k, scene, conf, views, kps, results, pairs, angles, w,
+                               int(f.attrs["track_offset"]), workers, progress)
+            st["seconds"] = round(time.monotonic() - ts, 2)
+            per_scene.append(st)
+            f.attrs.update(n_patches=w.n_patches, n_images=w.n_images,
+                           n_edges=int(f["edges/a"].shape[0]),
+                           track_offset=int(f.attrs["track_offset"]) + st["tracks"],
+                           scene_stats=json.dumps(per_scene),
+                           build_seconds=elapsed_before + time.monotonic() - t0)
+        _G.clear()
+        log(f"{scene.root}: {st['patches']} patches, {st['tracks']} tracks, "
+            f"{st['pairs']} pairs ({st['pairs_skipped']} without correspondences) in {st['seconds']} s")
+    total = _sum_stats(per_scene)
+    seconds = elapsed_before + time.monotonic() - t0
+    total["seconds"] = round(seconds, 2)
+    total["patches_per_second"] = round(total["patches"] / seconds, 1) if seconds > 0 else None
+    with h5py.File(partial, "a") as f:
+        res = f["edges/residual"][:]
+        total["residual_px_median"] = float(np.median(res)) if len(res) else None
+        f.attrs.update(complete=True, stats=json.dumps(total), build_seconds=seconds)
+    if out.exists():
+        out.unlink()
+    os.replace(partial, out)
+    shutil.rmtree(work, ignore_errors=True)
+    total["per_scene"] = per_scene
+    return total
+
+
+def format_stats(stats: dict) -> str:
+    """Human-readable rejection table and counts."""
+    r = stats["reasons"]
+    n = max(1, sum(r.values()))
+    lines = ["keypoint fate (A→B, summed over pairs):"]
+    for k in REASONS:
+        lines.append(f"  {k:<15s} {r[k]:>10d}  {100 * r[k] / n:5.1f} %")
+    lines += [f"pairs: {stats['pairs']} ({stats['pairs_skipped']} skipped: no valid correspondence)",
+              f"track conflicts (patches dropped): {stats['track_conflict_patches']}",
+              f"per-track scale mismatch (patches dropped): {stats['scale_mismatch_track']}",
+              f"tracks: {stats['tracks']}   patches: {stats['patches']}"]
+    if stats.get("residual_px_median") is not None:
+        lines.append(f"ground-truth residual of kept correspondences: median "
+                     f"{stats['residual_px_median']:.3f} px")
+    if stats.get("seconds") is not None:
+        lines.append(f"time: {stats['seconds']:.1f} s ({stats.get('patches_per_second')} patches/s)")
+    return "\n".join(lines)
