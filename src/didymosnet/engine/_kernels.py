@@ -1,0 +1,291 @@
+"""numba kernels of the engine: popcount/FMA intrinsics, the torch-order sum, the per-patch pipeline.
+
+Bit conventions inside the engine: activation bit 1 = +1 (sign(0) = +1), channel c of a
+pixel lives in uint32 word c // 32, bit c % 32 (LSB first); a pixel's words are
+contiguous, pixels row-major (H, W, C/32). The im2col row of one output pixel is the
+concatenation of the k·k taps' words (k_h, k_w order), zero-padded to an even number of
+uint32 words and read as uint64 (little-endian pairs). Binary weights use the same layout,
+so popcount(a XOR w) counts disagreements and the ±1 dot product is K − 2·popcount.
+Padding of the binarised input is +1 (all-ones words), as in :class:`BinaryConv2d`.
+
+Float arithmetic is float32 in the order torch uses in eval mode (so sign decisions match
+bit for bit): the first conv is an FMA chain over (k_h, k_w) from 0, then + bias (what
+oneDNN and torch's native conv do here); FRN is ``γ·(z·rsqrt(ν² + ε)) + β`` with three
+separate roundings, rsqrt = 1/sqrt, and ν² = sum(z²)/n with the sum in the order of
+torch's AVX2 cascade sum (:func:`tsum`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange, types
+from numba.extending import intrinsic
+
+# Layer-table columns (int64) of a binary conv layer.
+(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW64, T_WOFF, T_FOFF, T_SCAL, T_MODE,
+ T_NPAD, T_KK) = range(15)
+N_COLS = 15
+MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
+F32 = np.float32
+
+
+@intrinsic
+def popcount64(typingctx, x):
+    """Hardware popcount (``llvm.ctpop.i64``; vpopcntq when vectorised on AVX-512 VPOPCNTDQ)."""
+    if isinstance(x, types.Integer) and x.bitwidth == 64:
+        def codegen(context, builder, sig, args):
+            return builder.ctpop(args[0])
+        return types.uint64(types.uint64), codegen
+    return None
+
+
+@intrinsic
+def fma32(typingctx, a, b, c):
+    """Fused a·b + c in float32 (``llvm.fma.f32``), one rounding."""
+    if all(t == types.float32 for t in (a, b, c)):
+        def codegen(context, builder, sig, args):
+            return builder.fma(args[0], args[1], args[2])
+        return types.float32(types.float32, types.float32, types.float32), codegen
+    return None
+
+
+@njit(cache=True, inline="always")
+def tsum(x, off, n):
+    """float32 sum of x[off:off+n] in the order of torch's CPU cascade sum (8 float lanes,
+    4-way ILP, 16-step level cascade) — bit-identical to ``torch.sum`` over a contiguous
+    row on an AVX2/AVX-512 build (verified in tests)."""
+    L = 8
+    zero = F32(0.0)
+    if n < L:
+        s = zero
+        for i in range(n):
+            s = s + x[off + i]
+        return s
+    nv = n // L
+    ilp = nv // 4
+    lev = np.zeros((4, 4, L), np.float32)
+    i = 0
+    while i + 16 <= ilp:
+        for j in range(16):
+            for k in range(4):
+                base = off + ((i + j) * 4 + k) * L
+                for ln in range(L):
+                    lev[0, k, ln] = lev[0, k, ln] + x[base + ln]
+        for j in range(1, 4):
+            for k in range(4):
+                for ln in range(L):
+                    lev[j, k, ln] = lev[j, k, ln] + lev[j - 1, k, ln]
+                    lev[j - 1, k, ln] = zero
+            if (i & (15 << (j * 4))) != 0:
+                break
+        i += 16
+    while i < ilp:
+        for k in range(4):
+            base = off + (i * 4 + k) * L
+            for ln in range(L):
+                lev[0, k, ln] = lev[0, k, ln] + x[base + ln]
+        i += 1
+    for j in range(1, 4):
+        for k in range(4):
+            for ln in range(L):
+                lev[0, k, ln] = lev[0, k, ln] + lev[j, k, ln]
+    for v in range(ilp * 4, nv):
+        for ln in range(L):
+            lev[0, 0, ln] = lev[0, 0, ln] + x[off + v * L + ln]
+    s = zero
+    for t in range(nv * L, n):
+        s = s + x[off + t]
+    for ln in range(L):
+        p = ((lev[0, 0, ln] + lev[0, 1, ln]) + lev[0, 2, ln]) + lev[0, 3, ln]
+        s = s + p
+    return s
+
+
+@njit(cache=True, inline="always")
+def _frn_rsqrt(z, sq, off, n, eps):
+    """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order)."""
+    for i in range(n):
+        v = z[off + i]
+        sq[i] = v * v
+    nu2 = tsum(sq, 0, n) / F32(n)
+    return F32(1.0) / np.sqrt(nu2 + eps)
+
+
+@njit(cache=True)
+def _fill_border(a, hp, wp, cw, pad, value):
+    for y in range(hp):
+        for x in range(wp):
+            if y < pad or x < pad or y >= hp - pad or x >= wp - pad:
+                for c in range(cw):
+                    a[(y * wp + x) * cw + c] = value
+            else:
+                for c in range(cw):
+                    a[(y * wp + x) * cw + c] = 0
+
+
+@njit(cache=True)
+def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq):
+    """Input FRN(1) → FP conv 1→C 3×3 (pad 1) → FRN → TLU → bits into ``a_out``.
+
+    ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
+    f4 [bias C | γ C | β C | ε C | τ C]; ``a_out`` uint32 (34·34·C/32) with +1 border.
+    """
+    H = img.shape[0]
+    n = H * H
+    C = w0.shape[0]
+    # input: u8 / 255 (true division, as torch), FRN(1)
+    for i in range(n):
+        z[i] = F32(img.flat[i]) / F32(255.0)
+    r = _frn_rsqrt(z, sq, 0, n, f0[2])
+    hp = H + 2
+    for i in range(hp * hp):
+        xpad[i] = F32(0.0)
+    for y in range(H):
+        for x in range(H):
+            xpad[(y + 1) * hp + x + 1] = f0[0] * (z[y * H + x] * r) + f0[1]
+    # conv: FMA chain over (kh, kw) from 0, then + bias
+    for c in range(C):
+        b = fb[c]
+        for y in range(H):
+            for x in range(H):
+                acc = F32(0.0)
+                for kh in range(3):
+                    for kw in range(3):
+                        acc = fma32(xpad[(y + kh) * hp + x + kw], w0[c, kh * 3 + kw], acc)
+                z[c * n + y * H + x] = acc + b
+    _fill_border(a_out, H + 2 * npad, H + 2 * npad, C // 32, npad, np.uint32(0xFFFFFFFF))
+    _frn_tlu_out(z, sq, fb, C, H, a_out, npad, MODE_BITS, a_out.view(np.float32))
+
+
+@njit(cache=True, inline="always")
+def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout):
+    """FRN + TLU of z (C, H·H) f4; write sign bits into a_out (mode 0) or floats to fout (C, H, H)."""
+    n = H * H
+    wp = H + 2 * npad
+    cw = C // 32
+    for c in range(C):
+        r = _frn_rsqrt(z, sq, c * n, n, fb[3 * C + c])
+        g = fb[C + c]
+        be = fb[2 * C + c]
+        tau = fb[4 * C + c]
+        if mode == MODE_BITS:
+            bit = np.uint32(1) << np.uint32(c % 32)
+            wi = c // 32
+            for y in range(H):
+                for x in range(H):
+                    t = g * (z[c * n + y * H + x] * r) + be
+                    if t < tau:
+                        t = tau
+                    if t >= F32(0.0):
+                        q = ((y + npad) * wp + x + npad) * cw + wi
+                        a_out[q] |= bit
+        else:
+            for i in range(n):
+                t = g * (z[c * n + i] * r) + be
+                if t < tau:
+                    t = tau
+                fout[c * n + i] = t
+
+
+@njit(cache=True)
+def _im2col(a_in, rows32, hin_p, cw, k, s, hout, kw32p):
+    """Gather the k·k taps' words of each output pixel into rows32 (P, kw32p) uint32."""
+    for oy in range(hout):
+        for ox in range(hout):
+            p = oy * hout + ox
+            q = p * kw32p
+            for kh in range(k):
+                for kw in range(k):
+                    src = ((oy * s + kh) * hin_p + ox * s + kw) * cw
+                    for c in range(cw):
+                        rows32[q] = a_in[src + c]
+                        q += 1
+            if q < (p + 1) * kw32p:
+                rows32[q] = 0
+
+
+@njit(cache=True)
+def _xnor_gemm(rows, wt, P, kw64, cout, kk, cnt):
+    """cnt[co, p] = K − 2·Σ_w popcount(rows[p, w] ^ wt[w, co]) (the ±1 dot product), 4 rows a tile."""
+    acc = np.zeros((4, cout), np.uint64)
+    for p0 in range(0, P, 4):
+        m = min(4, P - p0)
+        acc[:, :] = 0
+        for w in range(kw64):
+            for r in range(m):
+                a = rows[(p0 + r) * kw64 + w]
+                for co in range(cout):
+                    acc[r, co] += popcount64(a ^ wt[w * cout + co])
+        for r in range(m):
+            for co in range(cout):
+                cnt[co * P + p0 + r] = kk - 2 * np.int64(acc[r, co])
+
+
+@njit(cache=True)
+def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, cnt, z, sq, fout, head_out):
+    """One binary conv → (FRN → TLU → bits | floats) or → head threshold bits."""
+    cin, cout, k, s = tab[T_CIN], tab[T_COUT], tab[T_K], tab[T_S]
+    hin_p = tab[T_HIN] + 2 * tab[T_PAD]
+    hout, cw, kw64 = tab[T_HOUT], tab[T_CW], tab[T_KW64]
+    P = hout * hout
+    _im2col(a_in, rows32, hin_p, cw, k, s, hout, 2 * kw64)
+    rows = rows32[:P * 2 * kw64].view(np.uint64)
+    wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw64 * cout]
+    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], cnt)
+    fo = tab[T_FOFF]
+    mode = tab[T_MODE]
+    if mode == MODE_HEAD:  # bit = s >= thr (pol 1) or s <= thr (pol -1); packbits order
+        for c in range(cout):
+            thr = np.int64(fpar[fo + c])
+            pol = fpar[fo + cout + c]
+            v = cnt[c]
+            on = v >= thr if pol > 0 else v <= thr
+            if on:
+                head_out[c // 8] |= np.uint8(1 << (7 - c % 8))
+        return
+    scal = tab[T_SCAL]
+    fb = fpar[fo:]
+    so = fo + 5 * cout
+    for c in range(cout):
+        b = fb[c]
+        for p in range(P):
+            v = F32(cnt[c * P + p])
+            if scal >= 1:
+                v = v * fpar[so + c]
+            if scal == 2:
+                v = v * fpar[so + cout + p // hout]
+                v = v * fpar[so + cout + hout + p % hout]
+            z[c * P + p] = v + b
+    npad = tab[T_NPAD]
+    if mode == MODE_BITS:
+        _fill_border(a_out, hout + 2 * npad, hout + 2 * npad, cout // 32, npad, np.uint32(0xFFFFFFFF))
+    _frn_tlu_out(z, sq, fb, cout, hout, a_out, npad, mode, fout)
+
+
+@njit(cache=True, parallel=True)
+def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, chunk):
+    """The binary part of the net for each patch (parallel over chunks of patches).
+
+    imgs (N, 32, 32) uint8; tabs (L, N_COLS) int64 binary-layer table; wbits uint64 (all
+    binary weights, each layer (kw64, C_out)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
+    [thr|pol] of a binary head (integers, exact in float32).
+    out_float (N, C·H·W) f4 for a float tail, or out_bits (N, D/8) uint8 for a binary head.
+    """
+    N = imgs.shape[0]
+    L = tabs.shape[0]
+    nchunks = (N + chunk - 1) // chunk
+    amax = 34 * 34 * 8
+    for ci in prange(nchunks):
+        a0 = np.empty(amax, np.uint32)
+        a1 = np.empty(amax, np.uint32)
+        rows32 = np.empty(1024 * 64, np.uint32)
+        cnt = np.empty(32 * 1024 * 8, np.int64)
+        z = np.empty(32 * 1024 * 8, np.float32)
+        sq = np.empty(1024 * 8, np.float32)
+        xpad = np.empty(34 * 34, np.float32)
+        for n in range(ci * chunk, min(N, (ci + 1) * chunk)):
+            _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, sq)
+            src, dst = a0, a1
+            for li in range(L):
+                _binary_layer(tabs[li], src, dst, wbits, fpar, rows32, cnt, z, sq, out_float[n], out_bits[n])
+                src, dst = dst, src

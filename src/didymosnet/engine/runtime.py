@@ -1,0 +1,278 @@
+"""The deploy runtime: bit-packed XNOR/popcount inference of a ``.dnet`` model (numpy + numba, no torch).
+
+``Engine.load(path).describe(patches)`` maps uint8 (N, 32, 32) patches to N×D float32 unit
+descriptors (float models) or N×D/8 uint8 packed bits (DidymosNet±; numpy ``packbits``
+order, MSB first, 1 = +1, the same as :func:`didymosnet.models.pack_binary`).
+
+Pipeline per patch (``_kernels.run_trunk``, ``numba.prange`` over chunks of patches):
+input FRN → FP 3×3 conv (FMA) → FRN → TLU → sign bits → [binary conv as im2col +
+XNOR/popcount GEMM over uint64 words → FRN → TLU → sign bits]… The float tail (the
+full-precision 2×2 convs and head of DidymosNet/DidymosNet±) runs batched with BLAS
+(``numpy.matmul``); DidymosNet±' has a binary head whose sign(BN(·)) is an integer
+threshold, so its whole net runs in the bit domain.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from . import _kernels as K
+from . import format as fmt
+from ..errors import UserError
+
+PATCH = 32
+
+
+def _pack_weight_bits(packed: np.ndarray, cout: int, k: int, cin: int) -> tuple[np.ndarray, int]:
+    """File bits (C_out, k·k·C_in/8, packbits over (k_h, k_w, C_in)) → engine layout (kw64, C_out) uint64."""
+    bits = np.unpackbits(packed, axis=1, count=k * k * cin).reshape(cout, k * k, cin // 32, 32)
+    words = (bits.astype(np.uint64) << np.arange(32, dtype=np.uint64)).sum(axis=3).astype(np.uint32)
+    words = words.reshape(cout, -1)
+    if words.shape[1] % 2:
+        words = np.concatenate([words, np.zeros((cout, 1), np.uint32)], axis=1)
+    w64 = np.ascontiguousarray(words).view(np.uint64)  # (cout, kw64), little-endian pairs
+    return np.ascontiguousarray(w64.T).reshape(-1), w64.shape[1]
+
+
+def _blas_set_threads():
+    """ctypes setter for OpenBLAS's thread count, if the loaded BLAS exposes one (else None)."""
+    for name in ("scipy_openblas_set_num_threads64_", "openblas_set_num_threads64_", "openblas_set_num_threads",
+                 "scipy_openblas_set_num_threads"):
+        for lib in _loaded_libs():
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                return fn
+    return None
+
+
+def _loaded_libs():
+    """ctypes handles of the OpenBLAS libraries mapped into this process (Linux /proc; else none)."""
+    try:
+        with open("/proc/self/maps") as f:
+            paths = {ln.split()[-1] for ln in f if "openblas" in ln.lower() and ".so" in ln}
+    except OSError:
+        paths = set()
+    libs = []
+    for p in sorted(paths):
+        try:
+            libs.append(ctypes.CDLL(p))
+        except OSError:
+            pass
+    return libs
+
+
+_BLAS_SETTER = None
+_BLAS_LOCK = threading.Lock()
+
+
+@contextmanager
+def _threads(n: int):
+    import numba
+
+    global _BLAS_SETTER
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+    with _BLAS_LOCK:
+        if _BLAS_SETTER is None:
+            _BLAS_SETTER = _blas_set_threads() or False
+    if _BLAS_SETTER:
+        _BLAS_SETTER(ctypes.c_int(n))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+        if _BLAS_SETTER:
+            _BLAS_SETTER(ctypes.c_int(os.cpu_count() or 1))
+
+
+def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int) -> np.ndarray:
+    """(N, C, H, W) f4 ⊛ (C_out, C, k, k) → (N, C_out, H', W') with zero padding, via one sgemm."""
+    n, c, h, _ = x.shape
+    cout, _, k, _ = w.shape
+    if pad:
+        x = np.pad(x, ((0, 0), (0, 0), (pad, pad), (pad, pad)))
+    win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(2, 3))[:, :, ::stride, ::stride]
+    ho = win.shape[2]
+    cols = win.transpose(0, 2, 3, 1, 4, 5).reshape(n * ho * ho, c * k * k)
+    y = cols @ w.reshape(cout, -1).T
+    y += b
+    return y.reshape(n, ho, ho, cout).transpose(0, 3, 1, 2)
+
+
+def _frn_tlu(y: np.ndarray, g, be, eps, tau) -> np.ndarray:
+    nu2 = np.mean(np.square(y), axis=(2, 3), keepdims=True)
+    c = y.shape[1]
+    out = g.reshape(1, c, 1, 1) * (y * (1.0 / np.sqrt(nu2 + eps.reshape(1, c, 1, 1)))) + be.reshape(1, c, 1, 1)
+    return np.maximum(out, tau.reshape(1, c, 1, 1))
+
+
+class Engine:
+    """A loaded ``.dnet`` model. ``threads``: worker threads for :meth:`describe` (numba + BLAS)."""
+
+    default_conf = {"threads": 1, "chunk": 16}
+
+    def __init__(self, header: dict, tensors: dict[str, np.ndarray], **conf) -> None:
+        bad = set(conf) - set(self.default_conf)
+        if bad:
+            raise ValueError(f"unknown Engine option(s) {sorted(bad)}; valid: {sorted(self.default_conf)}")
+        self.conf = {**self.default_conf, **conf}
+        self.header = header
+        self.name = header.get("model", "?")
+        self.dim = int(header["dim"])
+        self.binary = bool(header["binary_descriptor"])
+        if header.get("sum_lanes") != 8 or header.get("patch") != PATCH or header.get("input") != "uint8/255":
+            raise UserError(f"model {self.name!r}: unsupported engine header settings")
+        try:
+            self._build(header["layers"], tensors)
+        except KeyError as e:
+            raise UserError(f"model {self.name!r}: missing tensor or field {e}") from None
+
+    @classmethod
+    def load(cls, path, **conf) -> "Engine":
+        """Read, verify and prepare a ``.dnet`` file (UserError if it is bad)."""
+        header, tensors = fmt.read(path)
+        return cls(header, tensors, **conf)
+
+    # -- construction ------------------------------------------------------------------
+    def _build(self, layers: list[dict], t: dict[str, np.ndarray]) -> None:
+        if layers[0]["op"] != "frn" or layers[1]["op"] != "conv" or layers[1]["binary"]:
+            raise UserError(f"model {self.name!r}: expected input FRN then a full-precision first conv")
+        l1 = layers[1]
+        if (l1["cin"], l1["k"], l1["stride"], l1["pad"], l1["hin"]) != (1, 3, 1, 1, PATCH) or l1["cout"] % 32:
+            raise UserError(f"model {self.name!r}: first conv must be 1→32k, 3×3, stride 1, pad 1")
+        self.f0 = np.array([t["L0.gamma"][0], t["L0.beta"][0], t["L0.eps"][0]], np.float32)
+        self.w0 = np.ascontiguousarray(t["L1.w"].reshape(l1["cout"], 9), np.float32)
+        self.fb0 = np.concatenate([t[f"L1.{k}"] for k in ("b", "gamma", "beta", "eps", "tau")]).astype(np.float32)
+        run = [i for i in range(2, len(layers)) if layers[i]["binary"]]
+        if not run or run != list(range(2, 2 + len(run))):
+            raise UserError(f"model {self.name!r}: binary layers must follow the first conv in one run")
+        self.npad0 = layers[2]["pad"]
+        tabs, wparts, fparts = [], [], []
+        woff = foff = 0
+        self.trunk_out = None
+        for i in run:
+            ly = layers[i]
+            cin, cout, k = ly["cin"], ly["cout"], ly["k"]
+            if cin % 32 or cout % 32 and ly["name"] != "head":
+                raise UserError(f"model {self.name!r}: layer {ly['name']}: channels must be multiples of 32")
+            w, kw64 = _pack_weight_bits(t[f"L{i}.w"], cout, k, cin)
+            is_head = ly["name"] == "head"
+            nxt = layers[i + 1] if i + 1 < len(layers) else None
+            if is_head:
+                if ly.get("norm") != "bn_threshold":
+                    raise UserError(f"model {self.name!r}: binary head needs norm 'bn_threshold'")
+                mode, npad = K.MODE_HEAD, 0
+                f = np.concatenate([t[f"L{i}.thr"], t[f"L{i}.pol"]]).astype(np.float32)
+                if np.abs(t[f"L{i}.thr"]).max() > 2 ** 24:
+                    raise UserError(f"model {self.name!r}: head threshold out of range")
+            else:
+                if nxt is not None and nxt["binary"]:
+                    mode, npad = K.MODE_BITS, nxt["pad"]
+                else:
+                    mode, npad = K.MODE_FLOAT, 0
+                    self.trunk_out = (cout, ly["hout"])
+                parts = [t[f"L{i}.{k}"] for k in ("b", "gamma", "beta", "eps", "tau")]
+                scal = {"none": 0, "k": 1, "ijk": 2}[ly["scaling"]]
+                if scal >= 1:
+                    parts.append(t[f"L{i}.sk"])
+                if scal == 2:
+                    parts += [t[f"L{i}.si"], t[f"L{i}.sj"]]
+                f = np.concatenate(parts).astype(np.float32)
+            row = np.zeros(K.N_COLS, np.int64)
+            row[[K.T_CIN, K.T_COUT, K.T_K, K.T_S, K.T_PAD, K.T_HIN, K.T_HOUT]] = (
+                cin, cout, k, ly["stride"], ly["pad"], ly["hin"], ly["hout"])
+            row[K.T_CW], row[K.T_KW64], row[K.T_WOFF], row[K.T_FOFF] = cin // 32, kw64, woff, foff
+            row[K.T_SCAL] = {"none": 0, "k": 1, "ijk": 2}[ly.get("scaling", "none")]
+            row[K.T_MODE], row[K.T_NPAD], row[K.T_KK] = mode, npad, k * k * cin
+            tabs.append(row)
+            wparts.append(w)
+            fparts.append(f)
+            woff += len(w)
+            foff += len(f)
+        self.tabs = np.stack(tabs)
+        self.wbits = np.concatenate(wparts)
+        self.fpar = np.concatenate(fparts)
+        self.head_binary = layers[run[-1]]["name"] == "head"
+        self.tail = []
+        for i in range(run[-1] + 1, len(layers)):
+            ly = layers[i]
+            entry = {"w": t[f"L{i}.w"].astype(np.float32), "b": t[f"L{i}.b"].astype(np.float32),
+                     "stride": ly["stride"], "pad": ly["pad"], "head": ly["name"] == "head"}
+            if not entry["head"]:
+                entry.update({k: t[f"L{i}.{k}"].astype(np.float32) for k in ("gamma", "beta", "eps", "tau")})
+            elif ly.get("norm") != "bn_folded":
+                raise UserError(f"model {self.name!r}: float head needs norm 'bn_folded'")
+            self.tail.append(entry)
+        if self.head_binary != (not self.tail) or (self.head_binary and not self.binary):
+            raise UserError(f"model {self.name!r}: inconsistent head")
+
+    # -- inference ---------------------------------------------------------------------
+    @property
+    def out_shape(self) -> tuple[int, np.dtype]:
+        """(columns, dtype) of :meth:`describe`'s output."""
+        return (self.dim // 8, np.dtype(np.uint8)) if self.binary else (self.dim, np.dtype(np.float32))
+
+    def _check(self, patches) -> np.ndarray:
+        p = patches
+        if not isinstance(p, np.ndarray):
+            raise ValueError(f"expected a numpy uint8 array of patches (N, {PATCH}, {PATCH}), got {type(p).__name__}")
+        if p.ndim == 4 and p.shape[1] == 1:
+            p = p[:, 0]
+        if p.ndim != 3 or p.shape[1:] != (PATCH, PATCH):
+            raise ValueError(f"expected uint8 patches of shape (N, {PATCH}, {PATCH}) or (N, 1, {PATCH}, {PATCH}), "
+                             f"got {p.shape}")
+        if p.dtype != np.uint8:
+            raise ValueError(f"expected uint8 patches (N, {PATCH}, {PATCH}), got dtype {p.dtype}")
+        return np.ascontiguousarray(p)
+
+    def describe(self, patches: np.ndarray, threads: int | None = None) -> np.ndarray:
+        """uint8 (N, 32, 32) patches → (N, 128) float32 unit vectors or (N, 32) uint8 packed bits."""
+        p = self._check(patches)
+        cols, dt = self.out_shape
+        n = len(p)
+        if n == 0:
+            return np.zeros((0, cols), dt)
+        with _threads(int(threads or self.conf["threads"])):
+            return self._describe(p)
+
+    def _describe(self, p: np.ndarray) -> np.ndarray:
+        n = len(p)
+        if self.head_binary:
+            out_bits = np.zeros((n, self.dim // 8), np.uint8)
+            out_float = np.zeros((n, 1), np.float32)
+        else:
+            c, h = self.trunk_out
+            out_bits = np.zeros((n, 1), np.uint8)
+            out_float = np.empty((n, c * h * h), np.float32)
+        K.run_trunk(p, self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
+                    out_float, out_bits, int(self.conf["chunk"]))
+        if self.head_binary:
+            return out_bits
+        x = out_float.reshape(n, c, h, h)
+        for e in self.tail:
+            x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"])
+            if not e["head"]:
+                x = _frn_tlu(x, e["gamma"], e["beta"], e["eps"], e["tau"])
+        x = x.reshape(n, -1)
+        if self.binary:
+            return np.packbits(x >= 0, axis=1)
+        norm = np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]
+        return (x / np.maximum(norm, 1e-12)).astype(np.float32)
+
+    def warmup(self) -> None:
+        """Compile and touch every kernel once (first call JIT-compiles, cached on disk)."""
+        self.describe(np.zeros((2, PATCH, PATCH), np.uint8))
+
+    def __repr__(self) -> str:
+        return f"Engine({self.name!r}, dim={self.dim}, binary={self.binary}, threads={self.conf['threads']})"
+
+
+def load(path, **conf) -> Engine:
+    """Shorthand for :meth:`Engine.load`."""
+    return Engine.load(Path(path), **conf)
