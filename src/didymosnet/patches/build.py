@@ -216,13 +216,15 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
         buf = []
         last = time.monotonic()
 
-    for p, r in _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
-                     chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1))):
-        results[p] = (r.ia, r.ib, r.residual, np.array([r.counts[c] for c in REASONS]))
-        buf.append((p, r))
-        if len(buf) >= 256 or time.monotonic() - last > 30:
-            flush()
-    flush()
+    try:
+        for p, r in _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
+                         chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1))):
+            results[p] = (r.ia, r.ib, r.residual, np.array([r.counts[c] for c in REASONS]))
+            buf.append((p, r))
+            if len(buf) >= 256 or time.monotonic() - last > 30:
+                flush()
+    finally:  # keep what is finished, also when interrupted
+        flush()
     return views, kps, results, pairs, angles
 
 
