@@ -49,13 +49,14 @@ def fma32(typingctx, a, b, c):
     return None
 
 
-@njit(cache=True, inline="always")
-def tsum(x, off, n):
+@njit(cache=True)
+def tsum(x, off, n, lev):
     """float32 sum of x[off:off+n] in the order of torch's CPU cascade sum (8 float lanes,
     4-way ILP, 16-step level cascade) — bit-identical to ``torch.sum`` over a contiguous
-    row on an AVX2/AVX-512 build (verified in tests)."""
+    row on an AVX2/AVX-512 build (verified in tests). ``lev``: (4, 4, 8) f4 scratch."""
     L = 8
     zero = F32(0.0)
+    lev[:, :, :] = zero
     if n < L:
         s = zero
         for i in range(n):
@@ -63,7 +64,6 @@ def tsum(x, off, n):
         return s
     nv = n // L
     ilp = nv // 4
-    lev = np.zeros((4, 4, L), np.float32)
     i = 0
     while i + 16 <= ilp:
         for j in range(16):
@@ -101,13 +101,13 @@ def tsum(x, off, n):
     return s
 
 
-@njit(cache=True, inline="always")
-def _frn_rsqrt(z, sq, off, n, eps):
+@njit(cache=True)
+def _frn_rsqrt(z, sq, off, n, eps, lev):
     """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order)."""
     for i in range(n):
         v = z[off + i]
         sq[i] = v * v
-    nu2 = tsum(sq, 0, n) / F32(n)
+    nu2 = tsum(sq, 0, n, lev) / F32(n)
     return F32(1.0) / np.sqrt(nu2 + eps)
 
 
@@ -124,7 +124,7 @@ def _fill_border(a, hp, wp, cw, pad, value):
 
 
 @njit(cache=True)
-def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq):
+def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
     """Input FRN(1) → FP conv 1→C 3×3 (pad 1) → FRN → TLU → bits into ``a_out``.
 
     ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
@@ -136,109 +136,127 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq):
     # input: u8 / 255 (true division, as torch), FRN(1)
     for i in range(n):
         z[i] = F32(img.flat[i]) / F32(255.0)
-    r = _frn_rsqrt(z, sq, 0, n, f0[2])
+    r = _frn_rsqrt(z, sq, 0, n, f0[2], lev)
     hp = H + 2
-    for i in range(hp * hp):
-        xpad[i] = F32(0.0)
+    xpad[:hp * hp] = F32(0.0)
     for y in range(H):
         for x in range(H):
             xpad[(y + 1) * hp + x + 1] = f0[0] * (z[y * H + x] * r) + f0[1]
-    # conv: FMA chain over (kh, kw) from 0, then + bias
+    # conv: FMA chain over (kh, kw) from 0, then + bias (vectorised over x)
     for c in range(C):
         b = fb[c]
+        w = w0[c]
         for y in range(H):
+            o = c * n + y * H
             for x in range(H):
                 acc = F32(0.0)
                 for kh in range(3):
                     for kw in range(3):
-                        acc = fma32(xpad[(y + kh) * hp + x + kw], w0[c, kh * 3 + kw], acc)
-                z[c * n + y * H + x] = acc + b
-    _fill_border(a_out, H + 2 * npad, H + 2 * npad, C // 32, npad, np.uint32(0xFFFFFFFF))
-    _frn_tlu_out(z, sq, fb, C, H, a_out, npad, MODE_BITS, a_out.view(np.float32))
-
-
-@njit(cache=True, inline="always")
-def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout):
-    """FRN + TLU of z (C, H·H) f4; write sign bits into a_out (mode 0) or floats to fout (C, H, H)."""
-    n = H * H
-    wp = H + 2 * npad
-    cw = C // 32
-    for c in range(C):
-        r = _frn_rsqrt(z, sq, c * n, n, fb[3 * C + c])
-        g = fb[C + c]
-        be = fb[2 * C + c]
-        tau = fb[4 * C + c]
-        if mode == MODE_BITS:
-            bit = np.uint32(1) << np.uint32(c % 32)
-            wi = c // 32
-            for y in range(H):
-                for x in range(H):
-                    t = g * (z[c * n + y * H + x] * r) + be
-                    if t < tau:
-                        t = tau
-                    if t >= F32(0.0):
-                        q = ((y + npad) * wp + x + npad) * cw + wi
-                        a_out[q] |= bit
-        else:
-            for i in range(n):
-                t = g * (z[c * n + i] * r) + be
-                if t < tau:
-                    t = tau
-                fout[c * n + i] = t
+                        acc = fma32(xpad[(y + kh) * hp + kw + x], w[kh * 3 + kw], acc)
+                z[o + x] = acc + b
+    _frn_tlu_out(z, sq, fb, C, H, a_out, npad, MODE_BITS, xpad, lev, words)
 
 
 @njit(cache=True)
-def _im2col(a_in, rows32, hin_p, cw, k, s, hout, kw32p):
-    """Gather the k·k taps' words of each output pixel into rows32 (P, kw32p) uint32."""
+def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
+    """FRN + TLU of z (C, H·H) f4 (overwritten); sign bits into a_out (mode 0, with a +1
+    border of ``npad``) or the TLU output into fout (C, H, H) (mode 1)."""
+    n = H * H
+    for c in range(C):
+        r = _frn_rsqrt(z, sq, c * n, n, fb[3 * C + c], lev)
+        g = fb[C + c]
+        be = fb[2 * C + c]
+        tau = fb[4 * C + c]
+        o = c * n
+        if mode == MODE_BITS:
+            for i in range(n):
+                t = g * (z[o + i] * r) + be
+                z[o + i] = max(t, tau)
+        else:
+            for i in range(n):
+                t = g * (z[o + i] * r) + be
+                fout[o + i] = max(t, tau)
+    if mode != MODE_BITS:
+        return
+    wp = H + 2 * npad
+    cw = C // 32
+    _fill_border(a_out, wp, wp, cw, npad, np.uint32(0xFFFFFFFF))
+    for wi in range(cw):
+        o = wi * 32 * n
+        for i in range(n):
+            wd = np.uint32(0)
+            for b in range(32):
+                if z[o + b * n + i] >= F32(0.0):
+                    wd |= np.uint32(1) << np.uint32(b)
+            words[i] = wd
+        for y in range(H):
+            for x in range(H):
+                a_out[((y + npad) * wp + x + npad) * cw + wi] = words[y * H + x]
+
+
+@njit(cache=True)
+def _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64):
+    """Taps' words of each output pixel p into the transposed im2col rows64[w, p]
+    (uint64 word w of pixel p's row = uint32 words 2w, 2w+1; a missing last half is 0)."""
+    P = hout * hout
     for oy in range(hout):
         for ox in range(hout):
             p = oy * hout + ox
-            q = p * kw32p
+            j = 0
             for kh in range(k):
                 for kw in range(k):
                     src = ((oy * s + kh) * hin_p + ox * s + kw) * cw
                     for c in range(cw):
-                        rows32[q] = a_in[src + c]
-                        q += 1
-            if q < (p + 1) * kw32p:
-                rows32[q] = 0
+                        rows32[((j >> 1) * P + p) * 2 + (j & 1)] = a_in[src + c]
+                        j += 1
+            if j & 1:
+                rows32[((j >> 1) * P + p) * 2 + 1] = 0
 
 
 @njit(cache=True)
-def _xnor_gemm(rows, wt, P, kw64, cout, kk, cnt):
-    """cnt[co, p] = K − 2·Σ_w popcount(rows[p, w] ^ wt[w, co]) (the ±1 dot product), 4 rows a tile."""
-    acc = np.zeros((4, cout), np.uint64)
-    for p0 in range(0, P, 4):
-        m = min(4, P - p0)
-        acc[:, :] = 0
-        for w in range(kw64):
-            for r in range(m):
-                a = rows[(p0 + r) * kw64 + w]
-                for co in range(cout):
-                    acc[r, co] += popcount64(a ^ wt[w * cout + co])
-        for r in range(m):
-            for co in range(cout):
-                cnt[co * P + p0 + r] = kk - 2 * np.int64(acc[r, co])
+def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z):
+    """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product.
+
+    rows (kw64, P) uint64 (transposed im2col), wt (C_out, kw64) uint64; the inner loop runs
+    over output pixels with the weight word broadcast (vectorised to vpopcntq)."""
+    w4 = kw64 - kw64 % 4
+    for co in range(cout):
+        acc[:P] = 0
+        wo = co * kw64
+        for w in range(0, w4, 4):  # 4 words per pass: one accumulator update per 4 popcounts
+            v0, v1, v2, v3 = wt[wo + w], wt[wo + w + 1], wt[wo + w + 2], wt[wo + w + 3]
+            o = w * P
+            for p in range(P):
+                acc[p] += (popcount64(rows[o + p] ^ v0) + popcount64(rows[o + P + p] ^ v1)
+                           + popcount64(rows[o + 2 * P + p] ^ v2) + popcount64(rows[o + 3 * P + p] ^ v3))
+        for w in range(w4, kw64):
+            wv = wt[wo + w]
+            o = w * P
+            for p in range(P):
+                acc[p] += popcount64(rows[o + p] ^ wv)
+        o = co * P
+        for p in range(P):
+            z[o + p] = F32(kk - 2 * np.int64(acc[p]))
 
 
 @njit(cache=True)
-def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, cnt, z, sq, fout, head_out):
+def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_out, lev, words):
     """One binary conv → (FRN → TLU → bits | floats) or → head threshold bits."""
-    cin, cout, k, s = tab[T_CIN], tab[T_COUT], tab[T_K], tab[T_S]
+    cout, k, s = tab[T_COUT], tab[T_K], tab[T_S]
     hin_p = tab[T_HIN] + 2 * tab[T_PAD]
     hout, cw, kw64 = tab[T_HOUT], tab[T_CW], tab[T_KW64]
     P = hout * hout
-    _im2col(a_in, rows32, hin_p, cw, k, s, hout, 2 * kw64)
+    _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64)
     rows = rows32[:P * 2 * kw64].view(np.uint64)
     wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw64 * cout]
-    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], cnt)
+    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], acc, z)
     fo = tab[T_FOFF]
     mode = tab[T_MODE]
     if mode == MODE_HEAD:  # bit = s >= thr (pol 1) or s <= thr (pol -1); packbits order
         for c in range(cout):
-            thr = np.int64(fpar[fo + c])
+            thr = fpar[fo + c]
             pol = fpar[fo + cout + c]
-            v = cnt[c]
+            v = z[c]
             on = v >= thr if pol > 0 else v <= thr
             if on:
                 head_out[c // 8] |= np.uint8(1 << (7 - c % 8))
@@ -248,18 +266,18 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, cnt, z, sq, fout, head_
     so = fo + 5 * cout
     for c in range(cout):
         b = fb[c]
-        for p in range(P):
-            v = F32(cnt[c * P + p])
-            if scal >= 1:
-                v = v * fpar[so + c]
-            if scal == 2:
-                v = v * fpar[so + cout + p // hout]
-                v = v * fpar[so + cout + hout + p % hout]
-            z[c * P + p] = v + b
-    npad = tab[T_NPAD]
-    if mode == MODE_BITS:
-        _fill_border(a_out, hout + 2 * npad, hout + 2 * npad, cout // 32, npad, np.uint32(0xFFFFFFFF))
-    _frn_tlu_out(z, sq, fb, cout, hout, a_out, npad, mode, fout)
+        o = c * P
+        if scal == 0:
+            for p in range(P):
+                z[o + p] = z[o + p] + b
+        else:
+            for p in range(P):
+                v = z[o + p] * fpar[so + c]
+                if scal == 2:
+                    v = v * fpar[so + cout + p // hout]
+                    v = v * fpar[so + cout + hout + p % hout]
+                z[o + p] = v + b
+    _frn_tlu_out(z, sq, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, lev, words)
 
 
 @njit(cache=True, parallel=True)
@@ -267,7 +285,7 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
     """The binary part of the net for each patch (parallel over chunks of patches).
 
     imgs (N, 32, 32) uint8; tabs (L, N_COLS) int64 binary-layer table; wbits uint64 (all
-    binary weights, each layer (kw64, C_out)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
+    binary weights, each layer (C_out, kw64)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
     [thr|pol] of a binary head (integers, exact in float32).
     out_float (N, C·H·W) f4 for a float tail, or out_bits (N, D/8) uint8 for a binary head.
     """
@@ -279,13 +297,16 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
         a0 = np.empty(amax, np.uint32)
         a1 = np.empty(amax, np.uint32)
         rows32 = np.empty(1024 * 64, np.uint32)
-        cnt = np.empty(32 * 1024 * 8, np.int64)
+        acc = np.empty(1024, np.uint64)
         z = np.empty(32 * 1024 * 8, np.float32)
         sq = np.empty(1024 * 8, np.float32)
         xpad = np.empty(34 * 34, np.float32)
+        lev = np.empty((4, 4, 8), np.float32)
+        words = np.empty(1024, np.uint32)
         for n in range(ci * chunk, min(N, (ci + 1) * chunk)):
-            _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, sq)
+            _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words)
             src, dst = a0, a1
             for li in range(L):
-                _binary_layer(tabs[li], src, dst, wbits, fpar, rows32, cnt, z, sq, out_float[n], out_bits[n])
+                _binary_layer(tabs[li], src, dst, wbits, fpar, rows32, acc, z, sq, out_float[n], out_bits[n],
+                              lev, words)
                 src, dst = dst, src

@@ -30,14 +30,14 @@ PATCH = 32
 
 
 def _pack_weight_bits(packed: np.ndarray, cout: int, k: int, cin: int) -> tuple[np.ndarray, int]:
-    """File bits (C_out, k·k·C_in/8, packbits over (k_h, k_w, C_in)) → engine layout (kw64, C_out) uint64."""
+    """File bits (C_out, k·k·C_in/8, packbits over (k_h, k_w, C_in)) → engine layout (C_out, kw64) uint64."""
     bits = np.unpackbits(packed, axis=1, count=k * k * cin).reshape(cout, k * k, cin // 32, 32)
     words = (bits.astype(np.uint64) << np.arange(32, dtype=np.uint64)).sum(axis=3).astype(np.uint32)
     words = words.reshape(cout, -1)
     if words.shape[1] % 2:
         words = np.concatenate([words, np.zeros((cout, 1), np.uint32)], axis=1)
     w64 = np.ascontiguousarray(words).view(np.uint64)  # (cout, kw64), little-endian pairs
-    return np.ascontiguousarray(w64.T).reshape(-1), w64.shape[1]
+    return np.ascontiguousarray(w64).reshape(-1), w64.shape[1]
 
 
 def _blas_set_threads():
