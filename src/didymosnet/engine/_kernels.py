@@ -49,7 +49,7 @@ def fma32(typingctx, a, b, c):
     return None
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tsum(x, off, n, lev):
     """float32 sum of x[off:off+n] in the order of torch's CPU cascade sum (8 float lanes,
     4-way ILP, 16-step level cascade) — bit-identical to ``torch.sum`` over a contiguous
@@ -101,9 +101,9 @@ def tsum(x, off, n, lev):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _frn_rsqrt(z, sq, off, n, eps, lev):
-    """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order)."""
+    """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order); sq: scratch."""
     for i in range(n):
         v = z[off + i]
         sq[i] = v * v
@@ -111,7 +111,7 @@ def _frn_rsqrt(z, sq, off, n, eps, lev):
     return F32(1.0) / np.sqrt(nu2 + eps)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fill_border(a, hp, wp, cw, pad, value):
     for y in range(hp):
         for x in range(wp):
@@ -123,7 +123,7 @@ def _fill_border(a, hp, wp, cw, pad, value):
                     a[(y * wp + x) * cw + c] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
     """Input FRN(1) → FP conv 1→C 3×3 (pad 1) → FRN → TLU → bits into ``a_out``.
 
@@ -154,47 +154,52 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
                     for kw in range(3):
                         acc = fma32(xpad[(y + kh) * hp + kw + x], w[kh * 3 + kw], acc)
                 z[o + x] = acc + b
+    for i in range(C * n):
+        sq[i] = z[i] * z[i]
     _frn_tlu_out(z, sq, fb, C, H, a_out, npad, MODE_BITS, xpad, lev, words)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
-    """FRN + TLU of z (C, H·H) f4 (overwritten); sign bits into a_out (mode 0, with a +1
-    border of ``npad``) or the TLU output into fout (C, H, H) (mode 1)."""
+    """FRN + TLU of z (C, H·H) f4 given sq = z² (C, H·H); sign bits into a_out (mode 0,
+    with a +1 border of ``npad``) or the TLU output into fout (C, H, H) (mode 1).
+
+    fb = [bias C | γ C | β C | ε C | τ C]; per channel t = max(γ·(z·r) + β, τ),
+    r = 1/sqrt(ν² + ε), each operation rounded to float32 as torch does."""
     n = H * H
+    r = np.empty(C, np.float32)
     for c in range(C):
-        r = _frn_rsqrt(z, sq, c * n, n, fb[3 * C + c], lev)
-        g = fb[C + c]
-        be = fb[2 * C + c]
-        tau = fb[4 * C + c]
-        o = c * n
-        if mode == MODE_BITS:
-            for i in range(n):
-                t = g * (z[o + i] * r) + be
-                z[o + i] = max(t, tau)
-        else:
-            for i in range(n):
-                t = g * (z[o + i] * r) + be
-                fout[o + i] = max(t, tau)
+        nu2 = tsum(sq, c * n, n, lev) / F32(n)
+        r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
+    g = fb[C:2 * C]
+    be = fb[2 * C:3 * C]
+    tau = fb[4 * C:5 * C]
     if mode != MODE_BITS:
+        for c in range(C):
+            o = c * n
+            gc, rc, bc, tc = g[c], r[c], be[c], tau[c]
+            for i in range(n):
+                fout[o + i] = max(gc * (z[o + i] * rc) + bc, tc)
         return
     wp = H + 2 * npad
     cw = C // 32
     _fill_border(a_out, wp, wp, cw, npad, np.uint32(0xFFFFFFFF))
     for wi in range(cw):
-        o = wi * 32 * n
-        for i in range(n):
-            wd = np.uint32(0)
-            for b in range(32):
-                if z[o + b * n + i] >= F32(0.0):
-                    wd |= np.uint32(1) << np.uint32(b)
-            words[i] = wd
+        words[:n] = 0
+        for b in range(32):  # one vectorised pass per channel: bit b of every pixel's word
+            c = wi * 32 + b
+            o = c * n
+            gc, rc, bc, tc = g[c], r[c], be[c], tau[c]
+            sh = np.uint32(b)
+            for i in range(n):
+                t = max(gc * (z[o + i] * rc) + bc, tc)
+                words[i] |= np.uint32(t >= F32(0.0)) << sh
         for y in range(H):
             for x in range(H):
                 a_out[((y + npad) * wp + x + npad) * cw + wi] = words[y * H + x]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64):
     """Taps' words of each output pixel p into the transposed im2col rows64[w, p]
     (uint64 word w of pixel p's row = uint32 words 2w, 2w+1; a missing last half is 0)."""
@@ -213,9 +218,10 @@ def _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64):
                 rows32[((j >> 1) * P + p) * 2 + 1] = 0
 
 
-@njit(cache=True)
-def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z):
-    """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product.
+@njit(cache=True, error_model="numpy")
+def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z, bias, sq, epi):
+    """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product;
+    with ``epi`` also + bias[co] (one float32 rounding, as torch) and sq = z².
 
     rows (kw64, P) uint64 (transposed im2col), wt (C_out, kw64) uint64; the inner loop runs
     over output pixels with the weight word broadcast (vectorised to vpopcntq)."""
@@ -235,11 +241,18 @@ def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z):
             for p in range(P):
                 acc[p] += popcount64(rows[o + p] ^ wv)
         o = co * P
-        for p in range(P):
-            z[o + p] = F32(kk - 2 * np.int64(acc[p]))
+        if epi:
+            b = bias[co]
+            for p in range(P):
+                z[o + p] = F32(kk - 2 * np.int64(acc[p])) + b
+            for p in range(P):
+                sq[o + p] = z[o + p] * z[o + p]
+        else:
+            for p in range(P):
+                z[o + p] = F32(kk - 2 * np.int64(acc[p]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_out, lev, words):
     """One binary conv → (FRN → TLU → bits | floats) or → head threshold bits."""
     cout, k, s = tab[T_COUT], tab[T_K], tab[T_S]
@@ -249,9 +262,11 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_
     _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64)
     rows = rows32[:P * 2 * kw64].view(np.uint64)
     wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw64 * cout]
-    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], acc, z)
     fo = tab[T_FOFF]
     mode = tab[T_MODE]
+    scal = tab[T_SCAL]
+    fb = fpar[fo:]
+    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], acc, z, fb, sq, mode != MODE_HEAD and scal == 0)
     if mode == MODE_HEAD:  # bit = s >= thr (pol 1) or s <= thr (pol -1); packbits order
         for c in range(cout):
             thr = fpar[fo + c]
@@ -261,26 +276,23 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_
             if on:
                 head_out[c // 8] |= np.uint8(1 << (7 - c % 8))
         return
-    scal = tab[T_SCAL]
-    fb = fpar[fo:]
-    so = fo + 5 * cout
-    for c in range(cout):
-        b = fb[c]
-        o = c * P
-        if scal == 0:
-            for p in range(P):
-                z[o + p] = z[o + p] + b
-        else:
+    if scal != 0:  # torch order: (((s·λ_k)·α_i)·β_j) + bias
+        so = fo + 5 * cout
+        for c in range(cout):
+            b = fb[c]
+            o = c * P
             for p in range(P):
                 v = z[o + p] * fpar[so + c]
                 if scal == 2:
                     v = v * fpar[so + cout + p // hout]
                     v = v * fpar[so + cout + hout + p % hout]
-                z[o + p] = v + b
+                v = v + b
+                z[o + p] = v
+                sq[o + p] = v * v
     _frn_tlu_out(z, sq, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, lev, words)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, chunk):
     """The binary part of the net for each patch (parallel over chunks of patches).
 
@@ -299,7 +311,7 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
         rows32 = np.empty(1024 * 64, np.uint32)
         acc = np.empty(1024, np.uint64)
         z = np.empty(32 * 1024 * 8, np.float32)
-        sq = np.empty(1024 * 8, np.float32)
+        sq = np.empty(32 * 1024 * 8, np.float32)
         xpad = np.empty(34 * 34, np.float32)
         lev = np.empty((4, 4, 8), np.float32)
         words = np.empty(1024, np.uint32)
