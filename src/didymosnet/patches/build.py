@@ -43,6 +43,7 @@ default_conf = {
     "scale_tol": 0.25,         # relative scale tolerance (Brown et al. 2010)
     "patch_size": 32,
     "border": "replicate",
+    "inside_only": True,       # drop keypoints whose rotated patch would leave the image
     "upright": False,
     "seed": 0,
 }
@@ -80,10 +81,23 @@ def _detect_worker(i):
     cv2.setNumThreads(1)
     scene, conf = _G["scene"], _G["conf"]
     iid = scene.image_ids[i]
-    kp = detect(_load_u8(scene, iid), conf["detector"], conf["n_features"])
+    img = _load_u8(scene, iid)
+    kp = detect(img, conf["detector"], conf["n_features"])
+    n_det = len(kp)
+    if conf["inside_only"] and len(kp):
+        kp = kp.select(patch_inside(kp, img.shape))
     ik = image_keypoints(kp, _G["views"][i])
     return i, {"xy": ik.kp.xy, "scale": ik.kp.scale, "angle": ik.kp.angle, "score": ik.kp.score,
-               "octave": ik.kp.octave}
+               "octave": ik.kp.octave, "n_detected": np.array(n_det)}
+
+
+def patch_inside(kp, shape) -> np.ndarray:
+    """(N,) bool: the patch of side ``kp.patch_side``, at any rotation (radius side/√2),
+    lies inside an image of ``shape`` (H, W) (pixel centres 0..W−1)."""
+    H, W = shape
+    r = kp.patch_side / np.sqrt(2.0)
+    x, y = kp.xy[:, 0], kp.xy[:, 1]
+    return (x - r >= -0.5) & (y - r >= -0.5) & (x + r <= W - 0.5) & (y + r <= H - 0.5)
 
 
 def _pair_worker(p):
@@ -172,7 +186,7 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
     kp_file = work / f"s{k:03d}_keypoints.npz"
     if kp_file.is_file():
         z = np.load(kp_file)
-        raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave")}
+        raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave", "n_detected")}
                for i in range(n)}
     else:
         raw = dict(_map(_detect_worker, list(range(n)), workers, f"{scene.body}: detect", progress))
@@ -182,6 +196,7 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
         kp = Keypoints(raw[i]["xy"], raw[i]["scale"], raw[i]["angle"], raw[i]["score"],
                        raw[i]["octave"], conf["detector"])
         kps.append(image_keypoints(kp, views[i]))
+    _G["n_detected"] = int(sum(int(raw[i]["n_detected"]) for i in range(n)))
     R = np.stack([v.R for v in views]) if views else np.zeros((0, 3, 3))
     pairs, angles = select_pairs(R, conf["max_perspective"], conf["min_perspective"],
                                  conf["max_pairs"], seed=[conf["seed"], k])
@@ -285,6 +300,7 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
     ok = (ra >= 0) & (rb >= 0)
     writer.add_edges(a=ra[ok], b=rb[ok], residual=eres[ok], perspective=eang[ok])
     stats = {"body": scene.body, "scene": str(scene.root), "images": n,
+             "detected": _G.get("n_detected", int(sizes.sum())),
              "keypoints": int(sizes.sum()), "pairs": int(len(pairs)), "pairs_skipped": skipped,
              "reasons": {r: int(c) for r, c in zip(REASONS, counts)},
              "track_conflict_patches": tstats["conflict_patches"],
@@ -299,7 +315,7 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
 
 
 def _sum_stats(per_scene: list[dict]) -> dict:
-    tot = {"images": 0, "keypoints": 0, "pairs": 0, "pairs_skipped": 0, "tracks": 0, "patches": 0,
+    tot = {"images": 0, "detected": 0, "keypoints": 0, "pairs": 0, "pairs_skipped": 0, "tracks": 0, "patches": 0,
            "correspondences": 0, "track_conflict_patches": 0, "track_duplicates": 0, "scale_mismatch_track": 0,
            "reasons": dict.fromkeys(REASONS, 0)}
     for s in per_scene:
@@ -404,7 +420,8 @@ def format_stats(stats: dict) -> str:
     """Human-readable rejection table and counts."""
     r = stats["reasons"]
     n = max(1, sum(r.values()))
-    lines = ["keypoint fate (A→B, summed over pairs):"]
+    lines = [f"keypoints: {stats['detected']} detected, {stats['keypoints']} with the whole patch "
+             f"inside the image", "keypoint fate (A→B, summed over pairs):"]
     for k in REASONS:
         lines.append(f"  {k:<15s} {r[k]:>10d}  {100 * r[k] / n:5.1f} %")
     lines += [f"pairs: {stats['pairs']} ({stats['pairs_skipped']} skipped: no valid correspondence)",
