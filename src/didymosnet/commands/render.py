@@ -1,0 +1,65 @@
+"""``didymosnet render``: synthetic posed scenes of real shape models, or depth for a real scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import UserError
+
+NAME = "render"
+HELP = "render a posed scene (images, range maps, masks, COLMAP model) of a real shape model"
+DESCRIPTION = """\
+Render a synthetic AstroVision-format scene of a bundled body (bennu, eros, itokawa, 67p, phobos) or
+any OBJ/PLY mesh, with procedural craters/boulders/fractal relief, lunar-Lambert shading, cast shadows
+and camera noise. With --scene DIR --mesh FILE --depth-only, render range maps and masks for the posed
+images of an existing scene instead (its images and COLMAP model are not touched)."""
+EPILOG = """\
+examples:
+  didymosnet render --body bennu --n-images 20 --size 512 --out scenes/bennu --seed 0
+  didymosnet render --body eros --n-images 8 --out scenes/eros --contact-sheet eros.png
+  didymosnet render --scene astrovision/orex_bennu/seg1 --mesh bennu.obj --depth-only"""
+
+
+def add_arguments(p):
+    g = p.add_argument_group("synthetic scene")
+    g.add_argument("--body", help="bundled body name or mesh file (OBJ/PLY)")
+    g.add_argument("--n-images", type=int, default=10)
+    g.add_argument("--size", type=int, default=512, help="image width = height in pixels (default 512)")
+    g.add_argument("--out", type=Path, help="output scene folder")
+    g.add_argument("--seed", type=int, default=0, help="same seed -> identical files")
+    g.add_argument("--fov", type=float, default=20.0, help="field of view, degrees (default 20)")
+    g.add_argument("--bits", type=int, choices=(8, 16), default=8)
+    g.add_argument("--no-detail", action="store_true", help="plain mesh, no procedural relief")
+    g.add_argument("--no-shadows", action="store_true")
+    g.add_argument("--points-per-image", type=int, default=200, help="landmarks seeded per image")
+    g.add_argument("--overwrite", action="store_true", help="replace an existing scene in --out")
+    g.add_argument("--contact-sheet", type=Path, metavar="PNG", help="also write a contact sheet")
+    d = p.add_argument_group("depth for an existing scene")
+    d.add_argument("--scene", type=Path, help="existing posed scene folder")
+    d.add_argument("--mesh", help="mesh file or body name for --depth-only")
+    d.add_argument("--depth-only", action="store_true")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: up to 2 cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    from ..scenes.render import RenderConf, render_depth_only, render_scene
+
+    if args.depth_only or args.scene:
+        if not (args.depth_only and args.scene and args.mesh):
+            raise UserError("--depth-only needs --scene DIR and --mesh FILE")
+        root = render_depth_only(args.scene, args.mesh, workers=args.workers, progress=not args.quiet,
+                                 shadows=not args.no_shadows)
+    else:
+        if not args.body or not args.out:
+            raise UserError("give --body NAME|MESH and --out DIR (or --scene DIR --mesh FILE --depth-only)")
+        conf = RenderConf(size=args.size, fov_deg=args.fov, bits=args.bits, detail=not args.no_detail,
+                          shadows=not args.no_shadows, points_per_image=args.points_per_image)
+        root = render_scene(args.body, args.out, args.n_images, seed=args.seed, conf=conf,
+                            workers=args.workers, overwrite=args.overwrite, progress=not args.quiet)
+    if args.contact_sheet:
+        from ..scenes.contact import contact_sheet
+
+        contact_sheet(root, args.contact_sheet)
+    print(root)
+    return 0

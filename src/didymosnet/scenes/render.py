@@ -1,0 +1,267 @@
+"""Render posed scenes of real shape models: images, range maps, masks and landmarks.
+
+Per pixel: the ray is cast against the coarse mesh with Embree (trimesh ``RayMeshIntersector``); the
+procedural relief of :mod:`.surface` is a height field along the hit facet's normal, and the ray's
+first crossing with the displaced surface gives the range (so depth and shading come from the same
+surface, identical in every view). Shading uses the relief's normal (smooth mesh normal tilted by
+grad h), the lunar-Lambert model and cast shadows: a shadow ray toward the Sun against the mesh plus a
+horizon march through the relief. See docs/scenes.md.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from . import geometry
+from .photometry import expose, lunar_lambert
+from .scene import Camera, load_scene
+from .shapes import ShapeModel, load_shape
+from .surface import SurfaceDetail, horizon_shadow, intersect, set_threads
+from .viewpoints import sample_views
+from .writer import SceneWriter, image_files, make_tracks, write_npy, write_png
+
+
+@dataclass
+class RenderConf:
+    """Renderer settings (written to scene.json)."""
+
+    size: int = 512  # image width = height (pixels)
+    fov_deg: float = 20.0
+    bits: int = 8
+    detail: bool = True
+    shadows: bool = True
+    albedo: float = 0.05  # geometric albedo scale of the lunar-Lambert model (Bennu ~0.044)
+    n_march: int = 8
+    n_refine: int = 3
+    horizon_steps: int = 6
+    points_per_image: int = 200
+    cone_deg: float = 35.0
+    gsd_spread: float = 4.0
+    phase_min_deg: float = 0.0
+    phase_max_deg: float = 120.0
+    read_noise: float = 20.0
+    full_well: float = 20000.0
+    psf_sigma: float = 0.6
+
+
+def make_camera(size: int, fov_deg: float) -> Camera:
+    f = 0.5 * size / np.tan(np.radians(fov_deg) / 2.0)
+    return Camera(size, size, f, f, size / 2.0, size / 2.0)
+
+
+class Renderer:
+    """Ray caster for one shape model (+ optional relief); build once per process."""
+
+    def __init__(self, shape: ShapeModel, detail: SurfaceDetail | None):
+        from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+        self.shape = shape
+        self.detail = detail
+        self.isect = RayMeshIntersector(shape.trimesh)
+        self.eps = 1e-4 * shape.facet_size
+        self.n_march, self.n_refine = 8, 3
+
+    def cast(self, cam: Camera, R, t):
+        """Primary rays of every pixel. Returns dict of flat arrays over hit pixels and the hit index."""
+        uv = geometry.pixel_grid(cam.width, cam.height)
+        d = geometry.pixel_rays(cam, uv) @ np.asarray(R)  # body-frame unit rays
+        C = geometry.camera_center(R, t)
+        tri = self.isect.intersects_first(np.broadcast_to(C, d.shape), d)
+        idx = np.nonzero(tri >= 0)[0]
+        tri = tri[idx]
+        d = d[idx]
+        sh = self.shape
+        n_f = sh.face_normals[tri]
+        p0 = sh.vertices[sh.faces[tri, 0]]
+        s0 = np.einsum("ij,ij->i", p0 - C, n_f) / np.einsum("ij,ij->i", d, n_f)
+        out = dict(idx=idx, tri=tri, d=d, n_f=n_f, s0=s0, C=C)
+        if self.detail is not None:
+            s, g, alb, hh = intersect(self.detail, C, d, s0, n_f, self.n_march, self.n_refine, 1.0 / cam.fx)
+        else:
+            s, g, alb, hh = s0.copy(), np.zeros_like(d), np.ones(len(d)), np.zeros(len(d))
+        out.update(s=s, grad=g, albedo=alb, h=hh)
+        return out
+
+    def smooth_normals(self, tri, P):
+        """Barycentric interpolation of vertex normals at mesh points P on triangles ``tri``."""
+        from trimesh.triangles import points_to_barycentric
+
+        sh = self.shape
+        bc = points_to_barycentric(sh.vertices[sh.faces[tri]], P)
+        n = np.einsum("ij,ijk->ik", bc, sh.vertex_normals[sh.faces[tri]])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def render(self, cam: Camera, R, t, sun, conf: RenderConf, rng, with_image: bool = True):
+        """Render one view. Returns (image or None, range float32, mask bool, info dict)."""
+        H, W = cam.height, cam.width
+        self.n_march, self.n_refine = conf.n_march, conf.n_refine
+        r = self.cast(cam, R, t)
+        depth = np.full(H * W, np.nan, np.float32)
+        ok = np.isfinite(r["s"])
+        depth[r["idx"][ok]] = r["s"][ok]
+        lit_full = np.zeros(H * W, bool)
+        rad_full = np.zeros(H * W)
+        if sun is not None:
+            S = np.asarray(sun, np.float64) / np.linalg.norm(sun)
+            d, s, n_f = r["d"][ok], r["s"][ok], r["n_f"][ok]
+            tri, g, hh = r["tri"][ok], r["grad"][ok], r["h"][ok]
+            X = r["C"] + s[:, None] * d
+            P_mesh = r["C"] + r["s0"][ok][:, None] * d  # on the facet plane
+            n_s = self.smooth_normals(tri, P_mesh)
+            g_t = g - np.einsum("ij,ij->i", g, n_s)[:, None] * n_s
+            n = n_s - g_t
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+            mu0 = n @ S
+            mu = -np.einsum("ij,ij->i", n, d)
+            lit = mu0 > 0
+            if conf.shadows:
+                sel = np.nonzero(lit)[0]
+                origin = P_mesh[sel] + n_f[sel] * (np.maximum(hh[sel], 0.0) + self.eps)[:, None]
+                blocked = self.isect.intersects_any(origin, np.broadcast_to(S, origin.shape))
+                if self.detail is not None:
+                    free = sel[~blocked]
+                    blocked_h = horizon_shadow(self.detail, X[free], n_f[free], hh[free], S, conf.horizon_steps,
+                                               foot=np.median(s) / cam.fx)
+                    lit[free[blocked_h]] = False
+                lit[sel[blocked]] = False
+            lit_full[r["idx"][ok]] = lit
+            if with_image:
+                phase = np.arccos(np.clip(-d @ S, -1, 1))
+                alb = conf.albedo * (r["albedo"][ok] if self.detail is not None else 1.0)
+                rad_full[r["idx"][ok]] = np.where(lit, lunar_lambert(mu0, mu, phase, alb), 0.0)
+        else:
+            lit_full[r["idx"][ok]] = True
+        mask = (lit_full & np.isfinite(depth)).reshape(H, W)
+        depth = depth.reshape(H, W)
+        info = dict(visible_fraction=float(np.isfinite(depth).mean()), lit_fraction=float(mask.mean()))
+        image = None
+        if with_image:
+            image, gain = expose(rad_full.reshape(H, W), rng, conf.bits, conf.full_well, conf.read_noise,
+                                 conf.psf_sigma, valid=mask)
+            info["gain_e_per_IF"] = float(gain)
+        return image, depth, mask, info
+
+
+# ------------------------------------------------------------------------------------------ process pool
+_WORKER: dict = {}
+
+
+def _init_worker(shape, detail_kw, threads):
+    set_threads(threads)
+    detail = SurfaceDetail(**detail_kw) if detail_kw is not None else None
+    _WORKER["r"] = Renderer(shape, detail)
+
+
+def _render_task(root, name, cam, R, t, sun, conf, seed, with_image):
+    r = _WORKER["r"]
+    image, depth, mask, info = r.render(cam, R, t, sun, conf, np.random.default_rng(seed), with_image)
+    ip, dp, mp = image_files(Path(root), name)
+    if image is not None:
+        write_png(ip, image)
+    write_npy(dp, depth)
+    write_png(mp, mask)
+    return name, info
+
+
+def _detail_kw(detail: SurfaceDetail | None):
+    if detail is None:
+        return None
+    kw = asdict(detail)
+    kw.pop("tables")
+    return kw
+
+
+def _run_pool(shape, detail, tasks, workers, desc, progress):
+    from tqdm import tqdm
+
+    results = {}
+    workers = max(1, int(workers))
+    if workers == 1:
+        _init_worker(shape, _detail_kw(detail), 1)
+        for task in tqdm(tasks, desc=desc, disable=not progress, unit="img"):
+            n, info = _render_task(*task)
+            results[n] = info
+        return results
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(shape, _detail_kw(detail), 1)) as ex:
+        futs = [ex.submit(_render_task, *task) for task in tasks]
+        for f in tqdm(as_completed(futs), total=len(futs), desc=desc, disable=not progress, unit="img"):
+            n, info = f.result()
+            results[n] = info
+    return results
+
+
+def default_workers() -> int:
+    return max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()))
+
+
+def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | None = None,
+                 workers: int | None = None, overwrite: bool = False, progress: bool = True,
+                 detail_overrides: dict | None = None) -> Path:
+    """Render a complete synthetic scene of ``body`` (bundled name or mesh path) into ``out``.
+
+    Same arguments -> byte-identical files. Returns the scene folder.
+    """
+    conf = conf or RenderConf()
+    if n_images < 1:
+        raise UserError(f"--n-images must be >= 1, got {n_images}")
+    if conf.size < 8:
+        raise UserError(f"--size must be >= 8 pixels, got {conf.size}")
+    if conf.bits not in (8, 16):
+        raise UserError(f"--bits must be 8 or 16, got {conf.bits}")
+    shape = load_shape(body)
+    detail = SurfaceDetail.for_body(shape.name, shape.radius, seed=seed, **(detail_overrides or {})) \
+        if conf.detail else None
+    rng = np.random.default_rng([seed, 1])
+    views = sample_views(
+        shape, n_images, rng, conf.fov_deg, conf.cone_deg, conf.gsd_spread,
+        (conf.phase_min_deg, conf.phase_max_deg))
+    cam = make_camera(conf.size, conf.fov_deg)
+    meta = dict(seed=int(seed), renderer=dict(asdict(conf), detail_params=_detail_kw(detail),
+                                              mesh=str(body), facet_size=shape.facet_size),
+                photometry="lunar-Lambert (McEwen 1991), L(phase)=exp(-phase/60deg)")
+    writer = SceneWriter(out, body=shape.name, unit=shape.unit, meta=meta, overwrite=overwrite)
+    names = [f"{i:06d}.png" for i in range(n_images)]
+    seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
+    tasks = [(str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
+             for i, v in enumerate(views)]
+    infos = _run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress)
+    for i, v in enumerate(views):
+        writer.add_image(i, names[i], cam, v.R, v.t, sun=v.sun, info=dict(v.info, **infos[names[i]]))
+    pv = []
+    for i, v in enumerate(views):
+        _, dp, mp_ = image_files(writer.root, names[i])
+        pv.append((i, cam, v.R, v.t, np.load(dp), _read_mask(mp_)))
+    tracks = make_tracks(pv, conf.points_per_image, seed=seed)
+    return writer.close(points3D=tracks)
+
+
+def _read_mask(path):
+    import cv2
+
+    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127
+
+
+def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: bool = True,
+                      shadows: bool = True) -> Path:
+    """Render range maps and masks for an existing posed scene with ``mesh`` (no relief), leaving its
+    images and COLMAP model untouched. Masks are lit-and-visible where scene.json has Sun vectors,
+    visible otherwise."""
+    scene = load_scene(scene_dir)
+    shape = load_shape(mesh)
+    conf = RenderConf(detail=False, shadows=shadows)
+    tasks = []
+    for i in scene.image_ids:
+        R, t = scene.pose(i)
+        tasks.append((str(scene.root), scene.names[i], scene.camera(i), R, t, scene.sun(i), conf, 0, False))
+    _run_pool(shape, None, tasks, workers or default_workers(), "depth", progress)
+    return scene.root

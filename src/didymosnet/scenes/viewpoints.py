@@ -1,0 +1,100 @@
+"""Sample camera sequences around a body: GSD spread, perspective change and Sun phase.
+
+Cameras sit in a cone (half-angle ``cone_deg``) of directions around a random axis, so pairwise
+perspective changes run from 0 to ~2 x cone (plus roll jitter); altitudes are log-uniform over a factor
+``gsd_spread`` (GSD spread), from "whole body in view" down; far cameras look at the body centre, near
+ones at the surface below them, shifted toward the Sun at high phase so the view is lit. The Sun
+direction of each image is drawn for a phase angle uniform in ``phase_deg``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def look_at(C, target, up) -> tuple[np.ndarray, np.ndarray]:
+    """Body->camera (R, t) for a camera at C looking at target; image 'up' roughly along ``up``."""
+    z = target - C
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, -up)  # camera y points down, i.e. along -up
+    if np.linalg.norm(x) < 1e-6:
+        x = np.cross(z, [1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.cross(z, [0.0, 1.0, 0.0])
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ C
+
+
+def _rotate(v, axis, ang):
+    """Rodrigues rotation of v about unit axis by ang (rad)."""
+    axis = axis / np.linalg.norm(axis)
+    return v * np.cos(ang) + np.cross(axis, v) * np.sin(ang) + axis * (axis @ v) * (1 - np.cos(ang))
+
+
+def _unit(rng, n=None):
+    v = rng.normal(size=(3,) if n is None else (n, 3))
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@dataclass
+class View:
+    R: np.ndarray
+    t: np.ndarray
+    sun: np.ndarray  # unit, body frame, towards the Sun
+    info: dict
+
+
+def sample_views(shape, n: int, rng, fov_deg: float = 20.0, cone_deg: float = 35.0, gsd_spread: float = 4.0,
+                 phase_deg=(0.0, 120.0), roll_deg: float = 25.0, intersector=None) -> list[View]:
+    """``n`` views of ``shape`` (a ShapeModel); ``fov_deg`` is the narrower field of view."""
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    isect = intersector or RayMeshIntersector(shape.trimesh)
+    Rb = shape.radius
+    v0 = _unit(rng)
+    w_seq = _unit(rng)
+    w_seq -= v0 * (v0 @ w_seq)
+    up_seq = np.cross(v0, w_seq)
+
+    def surface_point(direction):
+        o = direction * 3.0 * Rb
+        tri = isect.intersects_first(o[None], -direction[None])[0]
+        if tri < 0:
+            return direction * 0.5 * Rb
+        f = shape.faces[tri]
+        n_f = shape.face_normals[tri]
+        p0 = shape.vertices[f[0]]
+        s = ((p0 - o) @ n_f) / (-direction @ n_f)
+        return o - s * direction
+
+    r_far = Rb / np.sin(np.radians(fov_deg) / 2.0) * 1.05
+    views = []
+    cos_c = np.cos(np.radians(cone_deg))
+    for i in range(n):
+        ct = rng.uniform(cos_c, 1.0)
+        phi = rng.uniform(0, 2 * np.pi)
+        a = _unit(rng)
+        a -= v0 * (v0 @ a)
+        a /= np.linalg.norm(a)
+        b = np.cross(v0, a)
+        v = ct * v0 + np.sqrt(1 - ct * ct) * (np.cos(phi) * a + np.sin(phi) * b)
+        P = surface_point(v)
+        a_far = r_far - np.linalg.norm(P)
+        u = rng.uniform(0.0, 1.0)  # 0: far (whole body), 1: near (a_far / gsd_spread)
+        alt = a_far * gsd_spread ** (-u)
+        C = P + v * alt
+        alpha = np.radians(rng.uniform(*phase_deg))
+        k = np.cross(v, w_seq) + 0.2 * _unit(rng)
+        sun = _rotate(v, k, alpha)
+        # near views look at the surface below, tilted toward the Sun by up to alpha/2
+        P_look = surface_point(_rotate(v, k, 0.5 * alpha * u * 0.6))
+        T = u * P_look
+        up = _rotate(up_seq, v, np.radians(rng.uniform(-roll_deg, roll_deg)))
+        R, t = look_at(C, T, up)
+        e = (C - T) / np.linalg.norm(C - T)
+        views.append(View(R, t, sun / np.linalg.norm(sun), dict(
+            altitude=float(alt), phase_deg=float(np.degrees(np.arccos(np.clip(e @ sun, -1, 1)))),
+            near=float(u))))
+    return views
