@@ -171,10 +171,10 @@ class PatchDataset:
         if isinstance(self.patches, np.ndarray):
             return self.patches[idx]
         idx = np.asarray(idx)
-        order = np.argsort(idx)
-        out = np.empty((len(idx), *self.patches.shape[1:]), np.uint8)
-        out[order] = self.patches[idx[order]]  # h5py needs increasing indices
-        return out
+        if idx.ndim == 0:
+            return self.patches[int(idx)]
+        uniq, inv = np.unique(idx, return_inverse=True)  # h5py needs increasing, unique indices
+        return self.patches[uniq][inv]
 
     @property
     def n_tracks(self) -> int:
