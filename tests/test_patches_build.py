@@ -123,6 +123,13 @@ def test_patches_are_cut_as_documented(built, scenes):
         assert np.array_equal(ref, ds[rows])
 
 
+def test_on_disk_reads_match_ram(built):
+    out, _ = built
+    with PatchDataset(out) as ram, PatchDataset(out, in_memory=False) as disk:
+        idx = np.array([7, 2, 2, len(ram) - 1, 0])
+        assert np.array_equal(ram[idx], disk[idx])
+
+
 def test_sampler(built):
     out, _ = built
     with PatchDataset(out) as ds:

@@ -46,3 +46,19 @@ def save_mosaic(ds, path, **kw) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), track_mosaic(ds, **kw), [cv2.IMWRITE_PNG_COMPRESSION, 9])
     return path
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import argparse
+
+    from .storage import PatchDataset
+
+    ap = argparse.ArgumentParser(description="write a track mosaic PNG of a patch file")
+    ap.add_argument("file")
+    ap.add_argument("out")
+    ap.add_argument("--tracks", type=int, default=8)
+    ap.add_argument("--per-track", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    with PatchDataset(a.file) as ds:
+        print(save_mosaic(ds, a.out, n_tracks=a.tracks, per_track=a.per_track, seed=a.seed))
