@@ -27,6 +27,7 @@ from numba.extending import intrinsic
 N_COLS = 15
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
+PATCH = 32  # compile-time constant: fixed trip counts let LLVM vectorise the first conv
 
 
 @intrinsic
@@ -130,7 +131,7 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
     ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
     f4 [bias C | γ C | β C | ε C | τ C]; ``a_out`` uint32 (34·34·C/32) with +1 border.
     """
-    H = img.shape[0]
+    H = PATCH
     n = H * H
     C = w0.shape[0]
     # input: u8 / 255 (true division, as torch), FRN(1)

@@ -1,0 +1,299 @@
+"""The runtime table (paper Table 3): detection, patch extraction, description and matching times.
+
+:func:`run_benchmark` times, on one 1024×1024 small-body image, every row of
+:data:`ROWS` for 500, 1000 and 5000 features. Every figure is the median of ``repeats``
+runs after one warm-up pass; all rows run in the same process, interleaved (repeat →
+row → n), so slow phases of a shared machine hit all rows alike.
+
+Stages per row and n (milliseconds):
+
+* ``detect_ms``: SIFT (DoG) or FAST-pyramid detection with ``n_features = n``;
+  SuperPoint: the dense network (one forward, the same for every n) plus NMS and top-n.
+* ``extract_ms``: cutting the N oriented 32×32 patches (:func:`cut_keypoints`); SIFT:
+  0 (it describes from its own scale space), SuperPoint: 0.
+* ``describe_ms``: the descriptor network on the N patches (engine or PyTorch FP32),
+  ``cv2.SIFT.compute`` for ``sift``, descriptor sampling for SuperPoint.
+* ``match_ms``: mutual nearest neighbours (:func:`match_mutual_nn`) of this image's
+  descriptors with those of a second view (the image rotated by 5° and scaled by 1.05).
+
+This module imports torch, cv2 and the zoo lazily: the benchmark needs them, the engine does not.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+NS = (500, 1000, 5000)
+DEFAULT_IMAGE = Path("/work/shared/data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit")
+IMAGE_SIDE = 1024
+
+#: (row name, detector, describer, model): describer ∈ sift | superpoint | torch | engine.
+ROWS = (
+    ("sift", "sift", "sift", None),
+    ("superpoint", "dense", "superpoint", None),
+    ("dog+hynet", "sift", "torch", "hynet"),
+    ("dog+didymosnet", "sift", "engine", "didymosnet"),
+    ("dog+didymosnet (torch)", "sift", "torch", "didymosnet"),
+    ("fast+didymosnet_pm", "fast", "engine", "didymosnet_pm"),
+    ("fast+didymosnet_pm (torch)", "fast", "torch", "didymosnet_pm"),
+    ("fast+didymosnet_pmp", "fast", "engine", "didymosnet_pmp"),
+    ("fast+didymosnet_pmp (torch)", "fast", "torch", "didymosnet_pmp"),
+)
+
+
+def machine() -> str:
+    """CPU model name (lscpu / /proc/cpuinfo), core count and OS."""
+    name = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for ln in f:
+                if ln.startswith("model name"):
+                    name = ln.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{name}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
+
+
+def load_image(path=None, side: int = IMAGE_SIDE) -> tuple[np.ndarray, str]:
+    """The benchmark image: a gray frame (default: NEAR MSI Eros FITS) resized bicubically to side×side."""
+    import cv2
+
+    from ..features.io import read_gray
+
+    p = Path(path) if path else DEFAULT_IMAGE
+    img = read_gray(p)
+    big = cv2.resize(img, (side, side), interpolation=cv2.INTER_CUBIC)
+    return big, f"{p.name} ({img.shape[1]}×{img.shape[0]}) resized to {side}×{side} (bicubic)"
+
+
+def second_view(img: np.ndarray) -> np.ndarray:
+    """The image rotated by 5° and scaled by 1.05 about its centre (the matching pair)."""
+    import cv2
+
+    h, w = img.shape
+    m = cv2.getRotationMatrix2D((w / 2, h / 2), 5.0, 1.05)
+    return cv2.warpAffine(img, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+
+class _Row:
+    """One table row: callables for each stage, prepared once (models built, engines loaded)."""
+
+    def __init__(self, name, detector, describer, model, threads, tmp):
+        import torch
+
+        from ..complexity import count
+        from ..models import build_model, pack_binary, prepare_patches
+
+        self.name, self.detector, self.describer, self.model_name = name, detector, describer, model
+        self.size_kb = None
+        self.file_kb = None
+        if describer == "sift":
+            pass
+        elif describer == "superpoint":
+            from ..models.superpoint import SuperPoint
+
+            self.net = SuperPoint().eval()
+            self.size_kb = sum(p.numel() for p in self.net.parameters()) * 4 / 1024
+        else:
+            net = build_model(model).eval()
+            self.size_kb = count(net).size_kb
+            if describer == "torch":
+                self.net = net
+
+                def describe(patches):
+                    with torch.inference_mode():
+                        d = net(prepare_patches(patches))
+                    return pack_binary(d) if net.binary_descriptor else d.numpy()
+                self._describe = describe
+            else:
+                from .export import export_model
+                from .runtime import Engine
+
+                path = Path(tmp) / f"{model}.dnet"
+                export_model(net, path)
+                self.file_kb = path.stat().st_size / 1024
+                eng = Engine.load(path, threads=threads)
+                eng.warmup()
+                self._describe = eng.describe
+
+    def detect(self, img, n):
+        from ..features.detect import detect_fast, detect_sift
+
+        kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n)
+        return kp.select(np.arange(min(n, len(kp))))
+
+    def run(self, img, n, dense=None):
+        """(times dict, descriptors) for n features; ``dense``: precomputed SuperPoint maps + time."""
+        from ..features.cut import cut_keypoints
+
+        if self.describer == "superpoint":
+            import torch
+
+            from ..models.superpoint import sample_descriptors, simple_nms
+
+            scores, dmap, t_dense = dense
+            t0 = time.perf_counter()
+            with torch.inference_mode():
+                s = simple_nms(scores, self.net.conf["nms_radius"])[0]
+                r = self.net.conf["remove_borders"]
+                s[:r] = 0
+                s[-r:] = 0
+                s[:, :r] = 0
+                s[:, -r:] = 0
+                flat = s.flatten()
+                k = min(n, int((flat > self.net.conf["keypoint_threshold"]).sum()))
+                sc, idx = torch.topk(flat, k)
+                kp = torch.stack([idx % s.shape[1], idx // s.shape[1]], 1).float()
+                t1 = time.perf_counter()
+                desc = sample_descriptors(kp, dmap).numpy()
+            t2 = time.perf_counter()
+            return {"detect_ms": t_dense + (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t2 - t1) * 1e3}, desc
+        if self.describer == "sift":  # OpenCV end to end (its descriptor needs its packed octaves)
+            import cv2
+
+            t0 = time.perf_counter()
+            sift = cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True)
+            kps = sift.detect(img, None)[:n]
+            t1 = time.perf_counter()
+            _, desc = sift.compute(img, kps)
+            t3 = time.perf_counter()
+            desc = np.zeros((0, 128), np.float32) if desc is None else desc
+            return {"detect_ms": (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t3 - t1) * 1e3}, desc
+        t0 = time.perf_counter()
+        kp = self.detect(img, n)
+        t1 = time.perf_counter()
+        if False:
+            pass
+        else:
+            patches = cut_keypoints(img, kp)
+            t2 = time.perf_counter()
+            desc = self._describe(patches)
+            t3 = time.perf_counter()
+        return {"detect_ms": (t1 - t0) * 1e3, "extract_ms": (t2 - t1) * 1e3, "describe_ms": (t3 - t2) * 1e3}, desc
+
+
+def _dense(net, img):
+    import torch
+
+    t0 = time.perf_counter()
+    with torch.inference_mode():
+        scores, dmap = net.dense(torch.from_numpy(img).float()[None, None] / 255.0)
+    return scores, dmap, (time.perf_counter() - t0) * 1e3
+
+
+def run_benchmark(threads: int = 1, repeats: int = 5, ns=NS, image=None, rows=None, log=None) -> dict:
+    """Time every row at every n; returns ``{"results": [...], "machine": ..., "image": ..., ...}``.
+
+    Each result row: ``feature``, ``threads``, ``ms_per_desc`` (describe time / N at the
+    largest n), ``size_kb`` (model size as :func:`didymosnet.complexity.count`), ``file_kb``
+    (engine ``.dnet`` file), ``per_n`` {str(n): {detect_ms, extract_ms, describe_ms,
+    match_ms, n}} (medians; ``n`` = keypoints actually found).
+    """
+    import cv2
+    import numba
+    import torch
+
+    from ..features.match import match_mutual_nn
+
+    if repeats < 1:
+        raise ValueError("repeats must be >= 1")
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    img, img_desc = load_image(image)
+    img2 = second_view(img)
+    sel = [r for r in ROWS if rows is None or r[0] in rows]
+    say = log or (lambda msg: None)
+    times: dict = {}
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prepared = [_Row(*r, threads=threads, tmp=tmp) for r in sel]
+        # warm-up and the second view's descriptors (not timed)
+        other, counts = {}, {}
+        for row in prepared:
+            dense2 = _dense(row.net, img2) if row.describer == "superpoint" else None
+            dense1 = _dense(row.net, img) if row.describer == "superpoint" else None
+            for n in ns:
+                _, d2 = row.run(img2, n, dense2)
+                _, d1 = row.run(img, n, dense1)
+                other[row.name, n] = d2
+                counts[row.name, n] = len(d1)
+                match_mutual_nn(d1, d2)
+        say(f"warm-up done ({len(prepared)} rows)")
+        for rep in range(repeats):
+            for row in prepared:
+                dense = _dense(row.net, img) if row.describer == "superpoint" else None
+                for n in ns:
+                    t, d = row.run(img, n, dense)
+                    t0 = time.perf_counter()
+                    match_mutual_nn(d, other[row.name, n])
+                    t["match_ms"] = (time.perf_counter() - t0) * 1e3
+                    for k, v in t.items():
+                        times.setdefault((row.name, n, k), []).append(v)
+            say(f"repeat {rep + 1}/{repeats} done")
+    results = []
+    for row in prepared:
+        per_n = {}
+        for n in ns:
+            per_n[str(n)] = {k: round(statistics.median(times[row.name, n, k]), 3)
+                             for k in ("detect_ms", "extract_ms", "describe_ms", "match_ms")}
+            per_n[str(n)]["n"] = counts[row.name, n]
+        big = str(max(ns))
+        nbig = max(per_n[big]["n"], 1)
+        results.append({"feature": row.name, "threads": threads,
+                        "ms_per_desc": round(per_n[big]["describe_ms"] / nbig, 5),
+                        "size_kb": None if row.size_kb is None else round(row.size_kb, 2),
+                        "file_kb": None if row.file_kb is None else round(row.file_kb, 2),
+                        "per_n": per_n})
+    return {"results": results, "machine": machine(), "image": img_desc, "repeats": repeats,
+            "torch": torch.__version__, "numba": numba.__version__, "numpy": np.__version__,
+            "opencv": cv2.__version__}
+
+
+def ratios(res: dict) -> dict:
+    """Speed-ups of one thread setting's results (``res["results"]``): engine vs HyNet per
+    descriptor, and Hamming vs the fastest float-128 matcher at the largest n."""
+    rows = {r["feature"]: r for r in res["results"]}
+    out = {}
+    hy = rows.get("dog+hynet")
+    for k in ("dog+didymosnet", "fast+didymosnet_pm", "fast+didymosnet_pmp",
+              "dog+didymosnet (torch)", "fast+didymosnet_pm (torch)", "fast+didymosnet_pmp (torch)"):
+        if hy and k in rows and rows[k]["ms_per_desc"] > 0:
+            out[f"hynet/{k} ms_per_desc"] = round(hy["ms_per_desc"] / rows[k]["ms_per_desc"], 2)
+    big = str(max(int(n) for r in res["results"] for n in r["per_n"]))
+    fl = [rows[k]["per_n"][big]["match_ms"] for k in ("sift", "dog+hynet", "dog+didymosnet") if k in rows]
+    bi = [rows[k]["per_n"][big]["match_ms"] for k in ("fast+didymosnet_pm", "fast+didymosnet_pmp") if k in rows]
+    if fl and bi:
+        out[f"float128/hamming match_ms at {big}"] = round(min(fl) / min(bi), 2)
+    ext = [r["per_n"][big]["extract_ms"] for r in res["results"] if r["per_n"][big]["extract_ms"] > 0]
+    if ext:
+        out[f"max extract_ms at {big}"] = round(max(ext), 2)
+    return out
+
+
+def format_markdown(res: dict) -> str:
+    """Table 3-style Markdown: total extraction time (detect/extract/describe) and match time per n."""
+    ns = sorted({int(n) for r in res["results"] for n in r["per_n"]})
+    head = "| feature | threads | ms/desc | " + " | ".join(f"{n}: extract (det/cut/desc) | {n}: match" for n in ns) \
+        + " | size KB |"
+    lines = [head, "|" + "---|" * (3 + 2 * len(ns) + 1)]
+    for r in res["results"]:
+        cells = []
+        for n in ns:
+            p = r["per_n"][str(n)]
+            tot = p["detect_ms"] + p["extract_ms"] + p["describe_ms"]
+            cells.append(f"{tot:.0f} ({p['detect_ms']:.0f}/{p['extract_ms']:.0f}/{p['describe_ms']:.0f})")
+            cells.append(f"{p['match_ms']:.1f}")
+        size = "—" if r["size_kb"] is None else f"{r['size_kb']:.0f}"
+        lines.append(f"| {r['feature']} | {r['threads']} | {r['ms_per_desc']:.4f} | " + " | ".join(cells)
+                     + f" | {size} |")
+    return "\n".join(lines)
