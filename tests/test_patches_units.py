@@ -60,3 +60,12 @@ def test_track_pairs_respects_perspective():
     a, b, t = track_pairs(track, lambda i, j: np.abs(view_angle[i] - view_angle[j]), 60)
     assert sorted(zip(a.tolist(), b.tolist())) == [(0, 1), (1, 2)]
     assert t.tolist() == [0, 0]
+
+
+def test_no_torch_import():
+    import subprocess
+    import sys
+
+    code = ("import sys, didymosnet.features, didymosnet.patches, didymosnet.patches.build, "
+            "didymosnet.commands.make_patches; assert 'torch' not in sys.modules, 'torch imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)

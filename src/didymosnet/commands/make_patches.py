@@ -21,6 +21,8 @@ def add_arguments(p):
     p.add_argument("--detector", choices=("sift", "fast"), default="sift",
                    help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)")
     p.add_argument("--n-features", type=int, default=2000, help="keypoints per image (default 2000)")
+    p.add_argument("--contrast-threshold", type=float, default=0.04,
+                   help="SIFT DoG contrast threshold (default 0.04, Lowe/OpenCV)")
     p.add_argument("--max-perspective", type=float, default=60.0,
                    help="largest relative rotation between paired images, degrees (default 60)")
     p.add_argument("--max-pairs", type=int, default=None, help="random subset of pairs per scene")
@@ -40,6 +42,7 @@ def run(args) -> int:
     from ..patches.build import format_stats, make_patches
 
     conf = {"detector": args.detector, "n_features": args.n_features,
+            "contrast_threshold": args.contrast_threshold,
             "max_perspective": args.max_perspective, "max_pairs": args.max_pairs,
             "max_px": args.max_px, "seed": args.seed}
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))

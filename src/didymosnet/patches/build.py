@@ -35,6 +35,7 @@ VERSION = 1
 default_conf = {
     "detector": "sift",        # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
     "n_features": 2000,        # keypoints per image
+    "contrast_threshold": 0.04,  # SIFT DoG contrast threshold (OpenCV/Lowe default 0.04)
     "max_perspective": 60.0,   # degrees, pairs above are not matched
     "min_perspective": 0.0,
     "max_pairs": None,         # per scene, random subset (None = all)
@@ -82,7 +83,8 @@ def _detect_worker(i):
     scene, conf = _G["scene"], _G["conf"]
     iid = scene.image_ids[i]
     img = _load_u8(scene, iid)
-    kp = detect(img, conf["detector"], conf["n_features"])
+    kw = {"contrastThreshold": conf["contrast_threshold"]} if conf["detector"] == "sift" else {}
+    kp = detect(img, conf["detector"], conf["n_features"], **kw)
     n_det = len(kp)
     if conf["inside_only"] and len(kp):
         kp = kp.select(patch_inside(kp, img.shape))
@@ -156,16 +158,12 @@ def _no_depth_error(scene):
 
 
 def _open_scene(path):
-    try:
-        from ..scenes import load_scene
-    except ImportError:  # pragma: no cover - until scenes/__init__ re-exports it
-        from ..scenes.scene import load_scene
+    from ..scenes import load_scene
+
     return load_scene(path)
 
 
 def _scene_views(scene):
-    from ..features.detect import Keypoints  # noqa: F401  (import check, no torch)
-
     if not scene.has_depth:
         raise _no_depth_error(scene)
     views = []
