@@ -1,7 +1,7 @@
 """Patch-file reading speed for training: batches/s of 1024 patches (512 matching pairs).
 
     python benchmarks/patch_io.py                       # synthetic 200k-patch file in /tmp
-    python benchmarks/patch_io.py --file bennu_sift.h5  # a real dataset
+    python benchmarks/patch_io.py --file bennu_sift.h5  # and a real dataset
 
 Measures: building the pair index (PairSampler), loading all patches into RAM, then
 batches/s for (a) in-RAM gather of uint8 patches, (b) the same plus conversion to
@@ -68,30 +68,15 @@ def _rate(fn, seconds=3.0):
     return n / (time.perf_counter() - t0)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--file", type=Path, help="existing patch file (default: synthetic)")
-    ap.add_argument("--patches", type=int, default=200_000, help="size of the synthetic file")
-    ap.add_argument("--batch-pairs", type=int, default=512)
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "patch_io.json")
-    args = ap.parse_args(argv)
-    tmp = None
-    path = args.file
-    if path is None:
-        tmp = tempfile.TemporaryDirectory()
-        path = Path(tmp.name) / "synthetic.h5"
-        t = time.perf_counter()
-        synthetic_file(path, args.patches)
-        print(f"wrote synthetic file in {time.perf_counter() - t:.1f} s", file=sys.stderr)
-    res = {"file": str(args.file) if args.file else f"synthetic ({args.patches} patches)",
-           "file_mb": round(os.path.getsize(path) / 2**20, 1), "batch_patches": 2 * args.batch_pairs,
-           "machine": f"{platform.machine()}, {os.cpu_count()} cpus", "python": platform.python_version()}
+def measure(path: Path, batch_pairs: int, label: str) -> dict:
+    res = {"file": label, "file_mb": round(os.path.getsize(path) / 2**20, 1),
+           "batch_patches": 2 * batch_pairs}
     t = time.perf_counter()
     ds = PatchDataset(path)
     res["load_seconds"] = round(time.perf_counter() - t, 3)
     res["patches"] = len(ds)
     t = time.perf_counter()
-    smp = PairSampler(ds, batch_pairs=args.batch_pairs, seed=0)
+    smp = PairSampler(ds, batch_pairs=batch_pairs, seed=0)
     res["sampler_index_seconds"] = round(time.perf_counter() - t, 3)
     res["tracks_with_pairs"] = int(len(smp.tracks))
     it = [iter(smp)]
@@ -114,19 +99,43 @@ def main(argv=None):
     res["ram_float32_normalised_batches_per_s"] = round(_rate(as_float), 1)
     ds.close()
     disk = PatchDataset(path, in_memory=False)
-    smp_d = PairSampler(disk, batch_pairs=args.batch_pairs, seed=0)
-    itd = iter(smp_d)
-    res["disk_uint8_batches_per_s"] = round(_rate(lambda: smp_d.get(*next(itd)), 3.0), 2)
+    smp_d = PairSampler(disk, batch_pairs=batch_pairs, seed=0)
+    itd = [iter(smp_d)]
+
+    def next_disk():
+        try:
+            return next(itd[0])
+        except StopIteration:
+            itd[0] = iter(smp_d)
+            return next(itd[0])
+
+    res["disk_uint8_batches_per_s"] = round(_rate(lambda: smp_d.get(*next_disk())), 2)
     disk.close()
     for k in list(res):
         if k.endswith("batches_per_s"):
             res[k.replace("batches_per_s", "patches_per_s")] = round(res[k] * res["batch_patches"])
-    res["training_step_consumes_patches_per_s"] = "600-2000 (CPU)"
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--file", type=Path, action="append", default=[], help="also measure this patch file")
+    ap.add_argument("--patches", type=int, default=200_000, help="size of the synthetic file")
+    ap.add_argument("--batch-pairs", type=int, default=512)
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "patch_io.json")
+    args = ap.parse_args(argv)
+    out = {"machine": f"{platform.machine()}, {os.cpu_count()} cpus", "python": platform.python_version(),
+           "command": "python benchmarks/patch_io.py " + " ".join(f"--file {f}" for f in args.file),
+           "training_step_consumes_patches_per_s": "600-2000 (CPU)", "results": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "synthetic.h5"
+        synthetic_file(path, args.patches)
+        out["results"].append(measure(path, args.batch_pairs, f"synthetic ({args.patches} patches)"))
+    for f in args.file:
+        out["results"].append(measure(f, args.batch_pairs, str(f)))
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(res, indent=1) + "\n")
-    print(json.dumps(res, indent=1))
-    if tmp:
-        tmp.cleanup()
+    args.out.write_text(json.dumps(out, indent=1) + "\n")
+    print(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
