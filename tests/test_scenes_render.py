@@ -18,7 +18,7 @@ from didymosnet.scenes.shapes import BODIES, load_shape
 @pytest.fixture(scope="module")
 def bennu_scene(tmp_path_factory):
     out = tmp_path_factory.mktemp("scenes") / "bennu"
-    render_scene("bennu", out, 5, seed=1, conf=RenderConf(size=192, points_per_image=100), workers=2,
+    render_scene("bennu", out, 5, seed=1, conf=RenderConf(size=256, points_per_image=100), workers=2,
                  progress=False)
     return out
 
@@ -33,7 +33,7 @@ def test_scene_complete(bennu_scene):
     assert s.image_ids == list(range(5)) and s.body == "bennu" and s.unit == "km" and s.has_depth
     for i in s.image_ids:
         img, d, m = s.load_image(i), s.load_depth(i), s.load_mask(i)
-        assert img.dtype == np.uint8 and img.shape == d.shape == m.shape == (192, 192)
+        assert img.dtype == np.uint8 and img.shape == d.shape == m.shape == (256, 256)
         assert np.all(np.isfinite(d[m])) and m.mean() > 0.2
         if (~m).sum() > 100:  # lit surface brighter than shadow / sky
             assert img[m].mean() > 1.5 * max(img[~m].mean(), 1.0)

@@ -37,7 +37,7 @@ class RenderConf:
     detail: bool = True
     shadows: bool = True
     albedo: float = 0.05  # geometric albedo scale of the lunar-Lambert model (Bennu ~0.044)
-    n_march: int = 8
+    n_march: int = 5
     n_refine: int = 3
     horizon_steps: int = 6
     points_per_image: int = 200

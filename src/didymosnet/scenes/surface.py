@@ -39,6 +39,7 @@ _S30, _S27, _S31, _S16 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _MASK16 = np.uint64(0xFFFF)
 _OFF = 1 << 40
 _INV16 = 1.0 / 65536.0
+_BN = 0.35  # relative amplitude of the boulders' lumpiness
 _BX = 0.4  # boulder profile h = H (1 - q^2)^_BX: steep sides, flattish top
 _Q_RIM = 1.6  # crater influence ends at 1.6 radii (rim falloff)
 _R_FRAC = (0.08, 0.5 / _Q_RIM)  # crater radius / cell size: influence <= half a cell -> 2x2x2 cells
@@ -211,11 +212,17 @@ def _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo
                     continue
                 H = bo_h[k] * r * c
                 base = max(1.0 - q2, 1e-3)
-                hv = H * base ** _BX
+                # lumpy, angular blocks: the dome is modulated by value noise in the boulder's frame
+                nv, nx, ny, nz = _vnoise(ox * 3.0 / r + 17.0 * _u16(h2, 3), oy * 3.0 / r, oz * 3.0 / r, h2)
+                mod = 1.0 + _BN * nv
+                bb = base ** _BX
+                hv = H * bb * mod
                 if hv > bmax:
                     bmax = hv
-                    w = -2.0 * _BX * H * base ** (_BX - 1.0) / c * wk
-                    bgx, bgy, bgz = _rot_t(R, k, dx / sx, dy / sy, dz / sz, w)
+                    w1 = -2.0 * _BX * H * bb / base * mod  # d(H base^BX)/d(q2) * dq2/dp factor
+                    w2 = H * bb * _BN * 3.0 / r
+                    bgx, bgy, bgz = _rot_t(R, k, w1 * dx / sx + w2 * nx, w1 * dy / sy + w2 * ny,
+                                           w1 * dz / sz + w2 * nz, wk / c)
                     balb = 0.7 + 0.4 * _u16(h2, 3)
     h += bmax
     gx += bgx
@@ -278,8 +285,7 @@ class SurfaceDetail:
 
         if name in RUBBLE_PILES:
             base = dict(crater_density=0.8, crater_depth=0.3, boulder_density=1.2, boulder_radius_max=1.5,
-                        boulder_height=0.45,
-                        boulder_octaves=5)
+                        boulder_height=0.45, boulder_octaves=4, max_per_cell=2)
         elif name == "67p":
             base = dict(crater_density=0.5, boulder_density=0.5, boulder_radius_max=0.8, noise_amplitude=0.08)
         else:
@@ -387,14 +393,9 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
         s_a = s0[i] - h_max / dn
         if s_a < 0.0:
             s_a = 0.0
-        x = C[0] + s_a * D[i, 0]
-        y = C[1] + s_a * D[i, 1]
-        z = C[2] + s_a * D[i, 2]
-        hv = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-                     no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, 0.0)[0]
-        g_a = (s0[i] - s_a) * dn - hv
-        if g_a < 0.0:  # camera inside the relief layer: give up on this ray
-            continue
+        # g at the top of the relief layer is h_max - h(top) >= 0 by construction of h_max (the rare
+        # higher peak is clipped); h(top) ~ 0 is assumed, which only affects the secant's first step
+        g_a = (s0[i] - s_a) * dn
         found = False
         s_b = s_a
         g_b = g_a

@@ -1,0 +1,75 @@
+"""Renderer speed at 1024x1024 with shadows, and range-map consistency over all pairs of a scene.
+
+    python benchmarks/render_speed.py            # writes benchmarks/results/render_speed.json
+
+Speed: wall time of ``render_scene`` (N images, process pool over the available cores, relief + cast
+shadows + noise + landmarks), divided by N, after a warm-up render that loads numba's cache.
+Consistency: :func:`didymosnet.scenes.checks.scene_consistency` (0.5% range tolerance, all ordered
+pairs) on a 20-image 256 px scene per body.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from didymosnet.scenes import load_scene
+from didymosnet.scenes.checks import landmark_reprojection, scene_consistency
+from didymosnet.scenes.render import RenderConf, default_workers, render_scene
+
+
+def cpu_model() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        return next(l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name"))
+    except (OSError, StopIteration):
+        return platform.processor()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bodies", default="bennu,eros")
+    ap.add_argument("--n-speed", type=int, default=4, help="1024^2 images timed per body")
+    ap.add_argument("--size", type=int, default=1024)
+    ap.add_argument("--n-consistency", type=int, default=20)
+    ap.add_argument("--consistency-bodies", default="bennu,itokawa,eros,67p,phobos")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "render_speed.json")
+    a = ap.parse_args()
+    res = dict(machine=dict(cpu=cpu_model(), cores=len(os.sched_getaffinity(0)), workers=default_workers()),
+               speed={}, consistency={})
+    with tempfile.TemporaryDirectory() as tmp:
+        render_scene("bennu", Path(tmp) / "warm", 2, seed=0, conf=RenderConf(size=32), progress=False)
+        for body in a.bodies.split(","):
+            t = time.perf_counter()
+            render_scene(body, Path(tmp) / f"speed_{body}", a.n_speed, seed=0, conf=RenderConf(size=a.size),
+                         progress=False)
+            dt = time.perf_counter() - t
+            res["speed"][body] = dict(size=a.size, n_images=a.n_speed, wall_s=round(dt, 2),
+                                      s_per_image=round(dt / a.n_speed, 2), shadows=True, detail=True)
+            print(body, res["speed"][body], flush=True)
+        tot_p = tot_ok = 0
+        for body in a.consistency_bodies.split(","):
+            root = Path(tmp) / f"cons_{body}"
+            render_scene(body, root, a.n_consistency, seed=0, conf=RenderConf(size=256), progress=False)
+            s = load_scene(root)
+            c = scene_consistency(s)
+            c["landmarks"] = landmark_reprojection(s)
+            res["consistency"][body] = c
+            tot_p += c["points"]
+            tot_ok += c["within"]
+            print(body, c, flush=True)
+        res["consistency"]["all_bodies_fraction"] = tot_ok / max(tot_p, 1)
+    res["command"] = "python benchmarks/render_speed.py"
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(res, indent=1) + "\n")
+    print(a.out)
+
+
+if __name__ == "__main__":
+    main()
