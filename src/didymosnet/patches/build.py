@@ -174,7 +174,8 @@ def _scene_views(scene):
 
 
 def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log):
-    """Stages 1–2 for one scene; returns (kps, pair results dict, pairs, angles)."""
+    """Stages 1–2 for one scene (detection, pair matching), resuming from checkpoints in
+    ``work``; returns (views, keypoints per image, {pair: result}, pairs (P, 2), angles (P,))."""
     from ..features.detect import Keypoints
 
     views = _scene_views(scene)
