@@ -97,11 +97,18 @@ def test_speed_5000_keypoints():
     side = rng.uniform(8, 200, 5000)
     ang = rng.uniform(-np.pi, np.pi, 5000)
     cut_patches(img, xy, side, ang)
-    best = min(_timed(img, xy, side, ang) for _ in range(3))
-    assert best < 0.25  # target 60 ms on 2 cores; loose bound for loaded CI machines
+    n = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        best = min(_cpu_time(img, xy, side, ang) for _ in range(3))
+    finally:
+        cv2.setNumThreads(n)
+    # CPU time (robust to other jobs on the machine): ~40 ms single-threaded for the 60 ms
+    # target; a per-keypoint loop costs ~2 s
+    assert best < 0.15
 
 
-def _timed(*a):
-    t = time.perf_counter()
+def _cpu_time(*a):
+    t = time.process_time()
     cut_patches(*a)
-    return time.perf_counter() - t
+    return time.process_time() - t
