@@ -72,6 +72,7 @@ def tsum(x, off, n, lev):
                 base = off + ((i + j) * 4 + k) * L
                 for ln in range(L):
                     lev[0, k, ln] = lev[0, k, ln] + x[base + ln]
+        i += 16  # torch advances before the cascade test
         for j in range(1, 4):
             for k in range(4):
                 for ln in range(L):
@@ -79,7 +80,6 @@ def tsum(x, off, n, lev):
                     lev[j - 1, k, ln] = zero
             if (i & (15 << (j * 4))) != 0:
                 break
-        i += 16
     while i < ilp:
         for k in range(4):
             base = off + (i * 4 + k) * L

@@ -221,19 +221,17 @@ def run_benchmark(threads: int = 1, repeats: int = 5, ns=NS, image=None, rows=No
         other, counts = {}, {}
         for row in prepared:
             dense2 = _dense(row.net, img2) if row.describer == "superpoint" else None
-            dense1 = _dense(row.net, img) if row.describer == "superpoint" else None
             for n in ns:
                 _, d2 = row.run(img2, n, dense2)
-                _, d1 = row.run(img, n, dense1)
                 other[row.name, n] = d2
-                counts[row.name, n] = len(d1)
-                match_mutual_nn(d1, d2)
+                match_mutual_nn(d2, d2)
         say(f"warm-up done ({len(prepared)} rows)")
         for rep in range(repeats):
             for row in prepared:
                 dense = _dense(row.net, img) if row.describer == "superpoint" else None
                 for n in ns:
                     t, d = row.run(img, n, dense)
+                    counts[row.name, n] = len(d)
                     t0 = time.perf_counter()
                     match_mutual_nn(d, other[row.name, n])
                     t["match_ms"] = (time.perf_counter() - t0) * 1e3
