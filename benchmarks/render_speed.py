@@ -3,7 +3,8 @@
     python benchmarks/render_speed.py            # writes benchmarks/results/render_speed.json
 
 Speed: wall time of ``render_scene`` (N images, process pool over the available cores, relief + cast
-shadows + noise + landmarks), divided by N, after a warm-up render that loads numba's cache.
+shadows + noise + landmarks), divided by N, after a warm-up render that compiles/loads numba's cache;
+also CPU seconds per image (the honest figure on a shared machine: wall ~ CPU / cores when idle).
 Consistency: :func:`didymosnet.scenes.checks.scene_consistency` (0.5% range tolerance, all ordered
 pairs) on a 20-image 256 px scene per body.
 """
@@ -14,6 +15,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import tempfile
 import time
@@ -32,6 +34,12 @@ def cpu_model() -> str:
         return platform.processor()
 
 
+def cpu_s() -> float:
+    """User + system CPU seconds of this process and its reaped children (the render pool)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--bodies", default="bennu,eros")
@@ -46,12 +54,16 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         render_scene("bennu", Path(tmp) / "warm", 2, seed=0, conf=RenderConf(size=32), progress=False)
         for body in a.bodies.split(","):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), cpu_s()
             render_scene(body, Path(tmp) / f"speed_{body}", a.n_speed, seed=0, conf=RenderConf(size=a.size),
                          progress=False)
-            dt = time.perf_counter() - t
+            dt, dc = time.perf_counter() - t, cpu_s() - c
+            s = load_scene(Path(tmp) / f"speed_{body}")
+            vis = sum(float(v["visible_fraction"]) for v in s.meta["images"].values()) / a.n_speed
             res["speed"][body] = dict(size=a.size, n_images=a.n_speed, wall_s=round(dt, 2),
-                                      s_per_image=round(dt / a.n_speed, 2), shadows=True, detail=True)
+                                      s_per_image=round(dt / a.n_speed, 2), cpu_s_per_image=round(dc / a.n_speed, 2),
+                                      mean_visible_fraction=round(vis, 3), shadows=True, detail=True,
+                                      load_avg_1min=os.getloadavg()[0])
             print(body, res["speed"][body], flush=True)
         tot_p = tot_ok = 0
         for body in a.consistency_bodies.split(","):

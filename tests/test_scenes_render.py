@@ -148,6 +148,17 @@ def test_cli_truncated_model_and_bad_png(bennu_scene, tmp_path, capsys):
     assert "000001.png" in capsys.readouterr().err
 
 
+def test_cli_negative_depth(bennu_scene, tmp_path, capsys):
+    root = tmp_path / "neg"
+    shutil.copytree(bennu_scene, root)
+    d = np.load(root / "depth" / "000002.npy")
+    d[5, 5] = -0.1
+    np.save(root / "depth" / "000002.npy", d)
+    assert main(["render", "--scene", str(root), "--contact-sheet", str(tmp_path / "s.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "000002.npy" in err and "negative" in err and "\n" not in err
+
+
 def test_contact_sheet(bennu_scene, tmp_path):
     from PIL import Image
 

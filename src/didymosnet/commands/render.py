@@ -17,7 +17,8 @@ EPILOG = """\
 examples:
   didymosnet render --body bennu --n-images 20 --size 512 --out scenes/bennu --seed 0
   didymosnet render --body eros --n-images 8 --out scenes/eros --contact-sheet eros.png
-  didymosnet render --scene astrovision/orex_bennu/seg1 --mesh bennu.obj --depth-only"""
+  didymosnet render --scene astrovision/orex_bennu/seg1 --mesh bennu.obj --depth-only
+  didymosnet render --scene scenes/bennu --contact-sheet bennu.png   # sheet of an existing scene"""
 
 
 def add_arguments(p):
@@ -33,7 +34,8 @@ def add_arguments(p):
     g.add_argument("--no-shadows", action="store_true")
     g.add_argument("--points-per-image", type=int, default=200, help="landmarks seeded per image")
     g.add_argument("--overwrite", action="store_true", help="replace an existing scene in --out")
-    g.add_argument("--contact-sheet", type=Path, metavar="PNG", help="also write a contact sheet")
+    p.add_argument("--contact-sheet", type=Path, metavar="PNG",
+                   help="also write a contact sheet (images above range maps); with --scene alone: only that")
     d = p.add_argument_group("depth for an existing scene")
     d.add_argument("--scene", type=Path, help="existing posed scene folder")
     d.add_argument("--mesh", help="mesh file or body name for --depth-only")
@@ -45,8 +47,12 @@ def add_arguments(p):
 def run(args) -> int:
     from ..scenes.render import RenderConf, render_depth_only, render_scene
 
-    if args.depth_only or args.scene:
-        if not (args.depth_only and args.scene and args.mesh):
+    if args.scene and not args.depth_only:
+        if not args.contact_sheet:
+            raise UserError("--scene DIR needs --depth-only --mesh FILE, or --contact-sheet PNG")
+        root = args.scene  # only a contact sheet of an existing scene
+    elif args.depth_only:
+        if not (args.scene and args.mesh):
             raise UserError("--depth-only needs --scene DIR and --mesh FILE")
         root = render_depth_only(args.scene, args.mesh, workers=args.workers, progress=not args.quiet,
                                  shadows=not args.no_shadows)

@@ -31,7 +31,8 @@ def _depth_rgb(depth: np.ndarray) -> np.ndarray:
     return rgb
 
 
-def contact_sheet(scenes, out, n_per_scene: int = 4, thumb: int = 256, depth: bool = True) -> Path:
+def contact_sheet(scenes, out, n_per_scene: int = 4, thumb: int = 256, depth: bool = True,
+                  palette: bool = False) -> Path:
     """Write a PNG with up to ``n_per_scene`` images of each scene (paths or Scene objects) and, below
     each, its range map (viridis, near = dark). Returns the output path."""
     scenes = [s if isinstance(s, Scene) else load_scene(s) for s in ([scenes] if isinstance(scenes, (str, Path, Scene)) else scenes)]
@@ -57,5 +58,7 @@ def contact_sheet(scenes, out, n_per_scene: int = 4, thumb: int = 256, depth: bo
             draw.text((8, 8 + r * (thumb + 4)), label, fill=(255, 200, 0))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if palette:  # 256-colour palette: ~3x smaller files, visually identical for gray + viridis
+        sheet = sheet.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     sheet.save(out, optimize=True)
     return out
