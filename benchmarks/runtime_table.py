@@ -35,16 +35,34 @@ def write(out: Path, runs: dict) -> None:
     (out / "runtime.md").write_text("\n".join(md))
 
 
+def _load(out: Path) -> dict:
+    """Per-thread-setting runs from an existing runtime.json (for --merge)."""
+    p = out / "runtime.json"
+    if not p.is_file():
+        return {}
+    old = json.loads(p.read_text())
+    runs = {}
+    for t, rat in old["ratios"].items():
+        runs[t] = {"results": [r for r in old["results"] if str(r["threads"]) == t], "machine": old["machine"],
+                   "image": old["image"], "repeats": old["repeats"], "ratios": rat,
+                   "seconds": old.get("seconds", {}).get(t), **old["versions"]}
+    return runs
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    ap.add_argument("--rows", nargs="+", default=None, help="only these rows (default: all)")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the other thread settings already in OUT/runtime.json (re-runs replace theirs)")
     args = ap.parse_args(argv)
-    runs = {}
+    runs = _load(Path(args.out)) if args.merge else {}
     for t in args.threads:
         t0 = time.time()
-        res = run_benchmark(threads=t, repeats=args.repeats, log=lambda m: print(f"[{t} thr] {m}", file=sys.stderr))
+        res = run_benchmark(threads=t, repeats=args.repeats, rows=args.rows,
+                            log=lambda m: print(f"[{t} thr] {m}", file=sys.stderr))
         res["ratios"] = ratios(res)
         res["seconds"] = round(time.time() - t0, 1)
         runs[str(t)] = res

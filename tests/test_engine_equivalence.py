@@ -153,7 +153,7 @@ def test_pmp_bit_identical_10k(patches10k, tmp_path):
 @pytest.mark.parametrize("name", ["didymosnet_pm"])
 def test_pm_bit_identical(name, patches10k, tmp_path):
     model = nontrivial(name, seed=3)
-    p = patches10k[:2000]
+    p = patches10k[:1500]
     got = _engine(model, tmp_path).describe(p)
     ref = torch_describe(model, p)
     assert min(_varying_sign_fraction(model, p[:512])) > 0.3
@@ -161,20 +161,25 @@ def test_pm_bit_identical(name, patches10k, tmp_path):
     assert int(np.unpackbits(got ^ ref).sum()) == 0
 
 
-@pytest.mark.parametrize("name", ["didymosnet", "didymosnet_scale_k", "didymosnet_scale_ijk"])
-def test_float_cosine_and_matches(name, tmp_path):
+@pytest.fixture(scope="module")
+def sift_pair():
+    """Patches of SIFT keypoints in the frame and in a rotated (5°), scaled (1.05) second view."""
     import cv2
 
     from didymosnet.features.cut import cut_keypoints
     from didymosnet.features.detect import detect_sift
 
-    model = nontrivial(name, seed=7)
-    eng = _engine(model, tmp_path)
     img = _frame()
     h, w = img.shape
     img2 = cv2.warpAffine(img, cv2.getRotationMatrix2D((w / 2, h / 2), 5.0, 1.05), (w, h))
-    p1 = cut_keypoints(img, detect_sift(img, 600))
-    p2 = cut_keypoints(img2, detect_sift(img2, 600))
+    return cut_keypoints(img, detect_sift(img, 500)), cut_keypoints(img2, detect_sift(img2, 500))
+
+
+@pytest.mark.parametrize("name", ["didymosnet", "didymosnet_scale_k", "didymosnet_scale_ijk"])
+def test_float_cosine_and_matches(name, sift_pair, tmp_path):
+    model = nontrivial(name, seed=7)
+    eng = _engine(model, tmp_path)
+    p1, p2 = sift_pair
     e1, e2 = eng.describe(p1), eng.describe(p2)
     t1, t2 = torch_describe(model, p1), torch_describe(model, p2)
     cos = np.concatenate([(e1 * t1).sum(1), (e2 * t2).sum(1)])

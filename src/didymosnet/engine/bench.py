@@ -295,3 +295,64 @@ def format_markdown(res: dict) -> str:
         lines.append(f"| {r['feature']} | {r['threads']} | {r['ms_per_desc']:.4f} | " + " | ".join(cells)
                      + f" | {size} |")
     return "\n".join(lines)
+
+
+def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
+    """Per-layer CPU time (µs per patch, 1 thread, median of 3 blocks of ``repeats`` calls) of an
+    :class:`~didymosnet.engine.Engine` on a random patch: the first layer (input FRN + FP conv +
+    FRN/TLU/packing) and, for each binary layer, the whole layer and its popcount GEMM alone
+    (with the binary MAC rate). The batched float tail is not included."""
+    from numba import njit
+
+    from . import _kernels as K
+
+    @njit(error_model="numpy")
+    def rep_first(r, img, f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words):
+        for _ in range(r):
+            K._first_layer(img, f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words)
+
+    @njit(error_model="numpy")
+    def rep_layer(r, tab, src, dst, wbits, fpar, rows32, acc, z, sq, fo, ho, lev, words):
+        for _ in range(r):
+            ho[:] = 0
+            K._binary_layer(tab, src, dst, wbits, fpar, rows32, acc, z, sq, fo, ho, lev, words)
+
+    @njit(error_model="numpy")
+    def rep_gemm(r, tab, rows32, wbits, acc, z, sq):
+        P = tab[K.T_HOUT] ** 2
+        kw64 = tab[K.T_KW64]
+        cout = tab[K.T_COUT]
+        rows = rows32[:P * 2 * kw64].view(np.uint64)
+        wt = wbits[tab[K.T_WOFF]:tab[K.T_WOFF] + kw64 * cout]
+        for _ in range(r):
+            K._xnor_gemm(rows, wt, P, kw64, cout, tab[K.T_KK], acc, z, z, sq, False)
+
+    def timed(fn, *args):
+        fn(1, *args)
+        ts = []
+        for _ in range(3):
+            t0 = time.process_time()
+            fn(repeats, *args)
+            ts.append((time.process_time() - t0) / repeats * 1e6)
+        return statistics.median(ts)
+
+    e = engine
+    img = np.random.default_rng(seed).integers(0, 256, (32, 32), dtype=np.uint8)
+    a0, a1 = np.empty(34 * 34 * 8, np.uint32), np.empty(34 * 34 * 8, np.uint32)
+    rows32, acc = np.empty(65536, np.uint32), np.empty(1024, np.uint64)
+    z, sq = np.empty(32 * 1024 * 8, np.float32), np.empty(32 * 1024 * 8, np.float32)
+    xpad, lev, words = np.empty(34 * 34, np.float32), np.empty((4, 4, 8), np.float32), np.empty(1024, np.uint32)
+    fo, ho = np.zeros(32 * 1024 * 8, np.float32), np.zeros(64, np.uint8)
+    out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
+        rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, sq, lev, words), 2)}]
+    K._first_layer(img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, sq, lev, words)
+    src, dst = a0, a1
+    for tab in e.tabs:
+        us = timed(rep_layer, tab, src, dst, e.wbits, e.fpar, rows32, acc, z, sq, fo, ho, lev, words)
+        g = timed(rep_gemm, tab, rows32, e.wbits, acc, z, sq)
+        macs = int(tab[K.T_HOUT] ** 2 * tab[K.T_COUT] * tab[K.T_KK])
+        out.append({"layer": f"binary {tab[K.T_CIN]}→{tab[K.T_COUT]} k{tab[K.T_K]} s{tab[K.T_S]} "
+                             f"out {tab[K.T_HOUT]}²", "us": round(us, 2), "gemm_us": round(g, 2),
+                    "binary_macs": macs, "gemm_gmacs": round(macs / g / 1e3, 1)})
+        src, dst = dst, src
+    return out
