@@ -41,6 +41,9 @@ def _load(out: Path) -> dict:
     if not p.is_file():
         return {}
     old = json.loads(p.read_text())
+    for r in old["results"]:
+        if r["feature"] == "superpoint":  # dense network: no per-descriptor cost (older files had one)
+            r["ms_per_desc"] = None
     runs = {}
     for t, rat in old["ratios"].items():
         runs[t] = {"results": [r for r in old["results"] if str(r["threads"]) == t], "machine": old["machine"],

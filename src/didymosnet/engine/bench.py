@@ -247,8 +247,9 @@ def run_benchmark(threads: int = 1, repeats: int = 5, ns=NS, image=None, rows=No
             per_n[str(n)]["n"] = counts[row.name, n]
         big = str(max(ns))
         nbig = max(per_n[big]["n"], 1)
+        dense = row.describer == "superpoint"  # detect-and-describe: no per-descriptor network cost
         results.append({"feature": row.name, "threads": threads,
-                        "ms_per_desc": round(per_n[big]["describe_ms"] / nbig, 5),
+                        "ms_per_desc": None if dense else round(per_n[big]["describe_ms"] / nbig, 5),
                         "size_kb": None if row.size_kb is None else round(row.size_kb, 2),
                         "file_kb": None if row.file_kb is None else round(row.file_kb, 2),
                         "per_n": per_n})
@@ -292,7 +293,8 @@ def format_markdown(res: dict) -> str:
             cells.append(f"{tot:.0f} ({p['detect_ms']:.0f}/{p['extract_ms']:.0f}/{p['describe_ms']:.0f})")
             cells.append(f"{p['match_ms']:.1f}")
         size = "—" if r["size_kb"] is None else f"{r['size_kb']:.0f}"
-        lines.append(f"| {r['feature']} | {r['threads']} | {r['ms_per_desc']:.4f} | " + " | ".join(cells)
+        mpd = "—" if r["ms_per_desc"] is None else f"{r['ms_per_desc']:.4f}"
+        lines.append(f"| {r['feature']} | {r['threads']} | {mpd} | " + " | ".join(cells)
                      + f" | {size} |")
     return "\n".join(lines)
 
