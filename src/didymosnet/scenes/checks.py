@@ -13,7 +13,9 @@ def pair_consistency(scene, a: int, b: int, rel_tol: float = 0.005, stride: int 
     """Back-project A's masked pixels with A's range, project into B; for points landing inside B's
     mask, compare B's bilinear range with the distance from B's camera.
 
-    Returns (n_tested, n_within ``rel_tol``) over pixels of A subsampled by ``stride``.
+    Returns (n_tested, n_within ``rel_tol``, n_occluded) over pixels of A subsampled by ``stride``;
+    n_occluded counts points B sees something in front of (B's range < distance by more than rel_tol):
+    genuine occlusions, which this metric (as specified) counts as misses.
     """
     cam_a, cam_b = scene.camera(a), scene.camera(b)
     Ra, ta = scene.pose(a)
@@ -23,7 +25,7 @@ def pair_consistency(scene, a: int, b: int, rel_tol: float = 0.005, stride: int 
     vv, uu = np.nonzero(ma & np.isfinite(da))
     vv, uu = vv[::stride], uu[::stride]
     if len(uu) == 0:
-        return 0, 0
+        return 0, 0, 0
     X = geometry.backproject(cam_a, Ra, ta, np.stack([uu, vv], 1), da[vv, uu])
     uv, z, dist = geometry.project(cam_b, Rb, tb, X)
     H, W = db.shape
@@ -31,20 +33,24 @@ def pair_consistency(scene, a: int, b: int, rel_tol: float = 0.005, stride: int 
     inside = (z > 0) & (ui >= 0) & (vi >= 0) & (ui < W) & (vi < H)
     inside[inside] = mb[vi[inside].astype(int), ui[inside].astype(int)]
     rb = geometry.sample_depth(db, uv[inside])
-    err = np.abs(rb - dist[inside]) / dist[inside]
-    return int(inside.sum()), int(np.sum(err <= rel_tol))
+    rel = (rb - dist[inside]) / dist[inside]
+    return int(inside.sum()), int(np.sum(np.abs(rel) <= rel_tol)), int(np.sum(rel < -rel_tol))
 
 
 def scene_consistency(scene, rel_tol: float = 0.005, stride: int = 1) -> dict:
-    """:func:`pair_consistency` over all ordered pairs; returns totals and the fraction within tolerance."""
-    tested = ok = pairs = 0
+    """:func:`pair_consistency` over all ordered pairs: totals, ``fraction`` within tolerance (the
+    acceptance figure), ``occluded_fraction``, and ``fraction_unoccluded`` = within / (points - occluded)."""
+    tested = ok = occ = pairs = 0
     for a, b in itertools.permutations(scene.image_ids, 2):
-        n, k = pair_consistency(scene, a, b, rel_tol, stride)
+        n, k, o = pair_consistency(scene, a, b, rel_tol, stride)
         tested += n
         ok += k
+        occ += o
         pairs += n > 0
-    return dict(pairs_with_overlap=pairs, points=tested, within=ok, fraction=ok / tested if tested else float("nan"),
-                rel_tol=rel_tol)
+    nan = float("nan")
+    return dict(pairs_with_overlap=pairs, points=tested, within=ok, occluded=occ,
+                fraction=ok / tested if tested else nan, occluded_fraction=occ / tested if tested else nan,
+                fraction_unoccluded=ok / (tested - occ) if tested > occ else nan, rel_tol=rel_tol)
 
 
 def landmark_reprojection(scene) -> dict:

@@ -38,8 +38,8 @@ class RenderConf:
     shadows: bool = True
     albedo: float = 0.05  # geometric albedo scale of the lunar-Lambert model (Bennu ~0.044)
     n_march: int = 5
-    n_refine: int = 3
-    horizon_steps: int = 6
+    n_refine: int = 2
+    horizon_steps: int = 5
     points_per_image: int = 200
     cone_deg: float = 35.0
     gsd_spread: float = 4.0
@@ -65,7 +65,7 @@ class Renderer:
         self.detail = detail
         self.isect = RayMeshIntersector(shape.trimesh)
         self.eps = 1e-4 * shape.facet_size
-        self.n_march, self.n_refine = 8, 3
+        self.n_march, self.n_refine = 5, 2
 
     def cast(self, cam: Camera, R, t):
         """Primary rays of every pixel. Returns dict of flat arrays over hit pixels and the hit index."""
