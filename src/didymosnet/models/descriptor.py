@@ -22,6 +22,7 @@ from torch import nn
 from ..nn import FRN, TLU, BinaryConv2d, BinarySign, set_epoch
 
 PATCH_SIZE = 32
+BINARY_INPUT_TAU_INIT = -1.0
 
 
 @dataclass(frozen=True)
@@ -82,10 +83,14 @@ class DescriptorNet(nn.Module):
         self.input_norm = FRN(1, eps=spec.eps)
         self.blocks = nn.ModuleList()
         size = PATCH_SIZE
-        for cs in spec.blocks:
+        convs = list(spec.blocks) + [spec.head]
+        for i, cs in enumerate(spec.blocks):
             size = out_size(size, cs)
             conv = _make_conv(cs, spec.scaling, (size, size))
-            self.blocks.append(nn.Sequential(conv, FRN(cs.cout, eps=spec.eps), TLU(cs.cout)))
+            # A TLU that feeds a binary conv starts at τ = −1, not 0: sign(max(y, τ)) is
+            # +1 for any τ ≥ 0, so τ = 0 would make every binary activation constant.
+            tau0 = BINARY_INPUT_TAU_INIT if convs[i + 1].binary else 0.0
+            self.blocks.append(nn.Sequential(conv, FRN(cs.cout, eps=spec.eps), TLU(cs.cout, init=tau0)))
         self.dropout = nn.Dropout(spec.dropout)
         size = out_size(size, spec.head)
         if size != 1:

@@ -45,7 +45,7 @@ class BinaryQuantize(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor, k: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(x, k, t)
-        return torch.where(x >= 0, torch.ones_like(x), -torch.ones_like(x))
+        return torch.where(x >= 0, 1.0, -1.0).to(x.dtype)
 
     @staticmethod
     def backward(ctx, grad_out: torch.Tensor):
@@ -98,6 +98,7 @@ class BinaryConv2d(nn.Conv2d):
         if scaling not in SCALINGS:
             raise ValueError(f"unknown scaling {scaling!r}; valid: {', '.join(SCALINGS)}")
         self.scaling = scaling
+        self.compute_dtype: torch.dtype | None = None  # e.g. bfloat16 for fast training, see below
         self.ede = EDEState()
         if scaling in ("k", "ijk"):
             self.scale_k = nn.Parameter(torch.ones(1, out_channels, 1, 1))
@@ -123,7 +124,13 @@ class BinaryConv2d(nn.Conv2d):
         p = self.padding[0]
         if p:
             xb = F.pad(xb, (p, p, p, p), value=1.0)  # +1 padding, see module docstring
-        z = F.conv2d(xb, self.binary_weight(), None, self.stride, 0)
+        wb = self.binary_weight()
+        if self.compute_dtype is not None and self.training:
+            # ±1 operands are exact in bfloat16 (AMX/AVX-512-BF16 kernels); only the
+            # output, an integer up to C_in·k², is rounded (rel. error ≤ 2⁻⁹). Eval is fp32.
+            z = F.conv2d(xb.to(self.compute_dtype), wb.to(self.compute_dtype), None, self.stride, 0).to(x.dtype)
+        else:
+            z = F.conv2d(xb, wb, None, self.stride, 0)
         if self.scaling in ("k", "ijk"):
             z = z * self.scale_k
         if self.scaling == "ijk":
@@ -134,6 +141,13 @@ class BinaryConv2d(nn.Conv2d):
 
     def extra_repr(self) -> str:
         return super().extra_repr() + f", binary=True, scaling={self.scaling}"
+
+
+def set_binary_compute_dtype(module: nn.Module, dtype: torch.dtype | None) -> None:
+    """Run the training-mode convolutions of every BinaryConv2d in ``dtype`` (None: fp32)."""
+    for m in module.modules():
+        if isinstance(m, BinaryConv2d):
+            m.compute_dtype = dtype
 
 
 class BinarySign(nn.Module):

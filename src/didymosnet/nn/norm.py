@@ -39,10 +39,10 @@ class FRN(nn.Module):
 class TLU(nn.Module):
     """Thresholded linear unit max(x, τ) with a learned τ per channel."""
 
-    def __init__(self, num_features: int) -> None:
+    def __init__(self, num_features: int, init: float = 0.0) -> None:
         super().__init__()
         self.num_features = num_features
-        self.tau = nn.Parameter(torch.zeros(1, num_features, 1, 1))
+        self.tau = nn.Parameter(torch.full((1, num_features, 1, 1), float(init)))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.max(x, self.tau)

@@ -1,0 +1,88 @@
+"""Trainer: a short run lowers loss and validation FPR95; resume reproduces an uninterrupted run."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from didymosnet.cli import main
+from didymosnet.errors import UserError
+from didymosnet.models import build_model, load_weights
+from didymosnet.train.config import resolve_config
+from didymosnet.train.trainer import Trainer
+
+from synthpatches import make_patch_file
+
+
+@pytest.fixture(scope="module")
+def patch_file(tmp_path_factory):
+    return make_patch_file(tmp_path_factory.mktemp("p") / "synth.h5", n_tracks=320, per_track=3)
+
+
+def conf(path, model="didymosnet", epochs=4, **train):
+    t = {"epochs": epochs, "batch_pairs": 64, "threads": 2, "seed": 3}
+    t.update(train)
+    return resolve_config({"model": model, "data": {"train": str(path), "val_fraction": 0.2, "val_pairs": 300},
+                           "train": t})
+
+
+@pytest.mark.parametrize("model", ["didymosnet", "didymosnet_pm"])
+def test_short_run_learns(patch_file, tmp_path, model):
+    tr = Trainer(conf(patch_file, model, epochs=6), tmp_path / "run", progress=False)
+    fpr0, loss0 = tr.validate(), tr.validation_loss()
+    tr.fit()
+    rows = [json.loads(x) for x in (tmp_path / "run/metrics.jsonl").read_text().splitlines()]
+    assert len(rows) == 6
+    # float model: the loss on a fixed validation batch goes down (the training-batch loss
+    # uses the hardest negatives of a changing batch, a poor progress signal). For the ±
+    # models an untrained net is near-collapsed (all distances ~0, loss ≈ margin), so the
+    # loss first rises as descriptors spread; there FPR95 is the learning signal.
+    if model == "didymosnet":
+        assert min(r["val_loss"] for r in rows[-2:]) < loss0
+    best = min(r["val_fpr95"] for r in rows)
+    # an untrained network is near chance on these patches; training must clearly beat it
+    assert fpr0 > 20.0
+    assert best < 0.6 * fpr0, (fpr0, [r["val_fpr95"] for r in rows])
+    m = build_model(model)
+    meta = load_weights(m, tmp_path / "run/model.pt")
+    assert meta["epochs"] == 6 and meta["train_patches"] > 0
+    for f in ("config.yaml", "metrics.csv", "checkpoint.pt"):
+        assert (tmp_path / "run" / f).is_file()
+
+
+def test_resume_reproduces_uninterrupted_run(patch_file, tmp_path):
+    full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "a",
+                   progress=False)
+    full.fit()
+    # "killed" after epoch 1: run 1 epoch of a 2-epoch config, then resume in a new process-like trainer
+    part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
+                   progress=False)
+    part.epoch = 0
+    row = part.train_epoch()
+    row["val_fpr95"] = part.validate()
+    part.epoch = 1
+    torch.save(part.state(), tmp_path / "b" / "checkpoint.pt") if (tmp_path / "b").mkdir() is None else None
+    resumed = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
+                      progress=False)
+    resumed.fit(resume=True)
+    sa, sb = full.model.state_dict(), resumed.model.state_dict()
+    for k in sa:
+        torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
+    with pytest.raises(UserError, match="--resume"):
+        Trainer(conf(patch_file, "didymosnet_pmp", epochs=2), tmp_path / "a", progress=False).fit()
+
+
+def test_config_errors(tmp_path, patch_file):
+    with pytest.raises(UserError, match="unknown config key"):
+        resolve_config({"trian": {}})
+    with pytest.raises(UserError, match="valid"):
+        resolve_config({"train": {"lrr": 1}})
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("model: [unclosed\n")
+    assert main(["train", str(bad)]) == 2
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"model: didymosnet_pmp\ndata: {{train: {patch_file}, val_pairs: 100}}\n"
+                   "train: {epochs: 1, batch_pairs: 64, max_steps_per_epoch: 2}\n")
+    assert main(["train", str(cfg), "--run-dir", str(tmp_path / "r"), "--quiet"]) == 0
+    assert (tmp_path / "r" / "model.pt").is_file()
