@@ -55,14 +55,13 @@ def test_resume_reproduces_uninterrupted_run(patch_file, tmp_path):
     full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "a",
                    progress=False)
     full.fit()
-    # "killed" after epoch 1: run 1 epoch of a 2-epoch config, then resume in a new process-like trainer
+    # "killed" after epoch 1: only the epoch-1 checkpoint exists when the run restarts
     part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
                    progress=False)
-    part.epoch = 0
-    row = part.train_epoch()
-    row["val_fpr95"] = part.validate()
+    part.train_epoch()
     part.epoch = 1
-    torch.save(part.state(), tmp_path / "b" / "checkpoint.pt") if (tmp_path / "b").mkdir() is None else None
+    (tmp_path / "b").mkdir()
+    torch.save(part.state(), tmp_path / "b" / "checkpoint.pt")
     resumed = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
                       progress=False)
     resumed.fit(resume=True)
