@@ -1,0 +1,56 @@
+"""Feature extractor registry: names, shapes, dtypes, empty images, bad names."""
+
+import numpy as np
+import pytest
+
+from didymosnet.data import tag_frames
+from didymosnet.errors import UserError
+from didymosnet.features import read_gray
+from didymosnet.features.extractors import get_extractor, list_features
+from didymosnet.features.match import match_mutual_nn
+
+
+@pytest.fixture(scope="module")
+def img():
+    return read_gray(tag_frames()[0])
+
+
+@pytest.mark.parametrize("name,dim,dtype", [("sift", 128, np.float32), ("orb", 32, np.uint8),
+                                            ("dog+hynet", 128, np.float32), ("dog+didymosnet", 128, np.float32),
+                                            ("fast+didymosnet_pm", 32, np.uint8),
+                                            ("fast+didymosnet_pmp", 32, np.uint8)])
+def test_extractors_shapes_and_empty(img, name, dim, dtype):
+    conf = {} if name in ("sift", "orb") else {"allow_random": True}
+    ext = get_extractor(name, n_features=300, **conf)
+    f = ext(img)
+    assert 0 < len(f) <= 300
+    assert f.descriptors.shape == (len(f), dim) and f.descriptors.dtype == dtype
+    assert f.keypoints.xy.min() >= 0 and f.keypoints.xy[:, 0].max() < img.shape[1]
+    assert f.meta["feature"] == name
+    black = ext(np.zeros((50, 60), np.uint8))
+    assert len(black) == 0 and black.descriptors.shape == (0, dim)
+    one = ext(np.zeros((1, 1), np.uint8))
+    assert len(one) == 0
+
+
+def test_sift_matches_a_shifted_copy(img):
+    ext = get_extractor("sift", n_features=500)
+    f0, f1 = ext(img[:, :380]), ext(img[:, 20:])
+    m, _ = match_mutual_nn(f0.descriptors, f1.descriptors)
+    d = f0.keypoints.xy[m[:, 0]] - f1.keypoints.xy[m[:, 1]]
+    correct = np.abs(d - [20, 0]).max(1) < 1.0
+    assert correct.mean() > 0.8 and correct.sum() > 100
+
+
+def test_bad_names_and_options():
+    assert "dog+didymosnet" in list_features()
+    with pytest.raises(UserError, match="valid"):
+        get_extractor("surf")
+    with pytest.raises(UserError, match="valid models"):
+        get_extractor("dog+resnet", allow_random=True)
+    with pytest.raises(UserError, match="superpoint-weights"):
+        get_extractor("superpoint")
+    with pytest.raises(UserError, match="unknown option"):
+        get_extractor("sift", n_feature=3)
+    with pytest.raises(ValueError, match="uint8"):
+        get_extractor("sift")(np.zeros((5, 5, 3), np.uint8))
