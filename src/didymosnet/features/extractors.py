@@ -48,6 +48,9 @@ class Features:
         return self.descriptors.dtype == np.uint8
 
 
+MIN_IMAGE_SIDE = 16  # px; smaller images yield no features
+
+
 class Extractor:
     """Base class: ``default_conf`` merged with keyword overrides (unknown keys rejected)."""
 
@@ -74,7 +77,8 @@ class Extractor:
 
     def __call__(self, img: np.ndarray, mask: np.ndarray | None = None) -> Features:
         img = _check_image(img)
-        f = self.extract(img, mask)
+        # too small for any detector (OpenCV's pyramids fail below this): no features
+        f = self.empty() if min(img.shape) < MIN_IMAGE_SIDE else self.extract(img, mask)
         f.meta.setdefault("feature", self.name)
         f.meta.setdefault("version", self.version)
         return f
