@@ -64,6 +64,15 @@ def test_determinism_and_workers(tmp_path):
     assert da["images/000000.png"] != dc["images/000000.png"]
 
 
+def test_16bit_and_no_detail(tmp_path):
+    render_scene("phobos", tmp_path / "p", 2, seed=0, conf=RenderConf(size=48, bits=16, detail=False),
+                 workers=1, progress=False)
+    s = load_scene(tmp_path / "p")
+    img = s.load_image(0)
+    assert img.dtype == np.uint16 and img.max() > 255
+    assert s.meta["renderer"]["detail"] is False and s.meta["renderer"]["detail_params"] is None
+
+
 def test_interrupted_render_is_not_a_scene(tmp_path, monkeypatch):
     from didymosnet.scenes import render
 
