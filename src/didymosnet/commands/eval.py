@@ -1,0 +1,90 @@
+"""``didymosnet eval``: the patch-matching (Table 1) and stereo-matching (Table 2) benchmarks."""
+
+NAME = "eval"
+HELP = "evaluate descriptors: FPR95 on patch files, AstroVision stereo benchmark on scenes"
+EPILOG = """examples:
+  didymosnet eval patches eros_c00_sift.h5 itokawa_c00_sift.h5 --models sift,didymosnet \\
+      --weights-dir runs/weights --json patch.json --table patch.md
+  didymosnet eval stereo scenes/bennu/c00 --features sift,orb,dog+didymosnet --n-features 500,1000 \\
+      --weights-dir runs/weights --max-pairs 50 --json out/stereo.json --plots out/figures
+"""
+
+
+def _csv(s):
+    return [x for x in (p.strip() for p in s.split(",")) if x]
+
+
+def _ints(s):
+    try:
+        v = [int(x) for x in _csv(s)]
+    except ValueError:
+        raise SystemExit(f"didymosnet eval: error: expected comma-separated integers, got {s!r}") from None
+    return v
+
+
+def add_arguments(p):
+    sub = p.add_subparsers(dest="eval_what", metavar="BENCHMARK")
+    pp = sub.add_parser("patches", help="FPR95 on matching / non-matching patch pairs (paper Table 1)")
+    pp.add_argument("datasets", nargs="+", metavar="DATASET.h5", help="patch files (didymosnet make-patches)")
+    pp.add_argument("--models", type=_csv, default=["sift"], help="comma-separated: sift and/or zoo model names")
+    g = pp.add_mutually_exclusive_group()
+    g.add_argument("--weights", help="weights file (one learned model only)")
+    g.add_argument("--weights-dir", help="directory with <model>.pt (default: the shipped weights)")
+    pp.add_argument("--train-body", help="training body of the weights (default: from the weights metadata)")
+    pp.add_argument("--n-pairs", type=int, default=50_000, help="matching and as many non-matching pairs (default 50000)")
+    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--max-perspective", type=float, default=None,
+                    help="perspective limit for matching pairs, deg (default: the dataset's own, 60)")
+    pp.add_argument("--all-bodies", action="store_true", help="also test learned models on their training body")
+    pp.add_argument("--json", metavar="OUT", required=True)
+    pp.add_argument("--table", metavar="OUT.md", help="also write the Table 1 layout as Markdown")
+
+    sp = sub.add_parser("stereo", help="AstroVision stereo benchmark: P/R/A and pose AUC (paper Table 2)")
+    sp.add_argument("scenes", nargs="+", metavar="SCENE_DIR")
+    sp.add_argument("--features", type=_csv, default=["sift", "orb"], help="comma-separated feature names")
+    sp.add_argument("--n-features", type=_ints, default=[500, 1000], help="comma-separated (default 500,1000)")
+    sp.add_argument("--json", metavar="OUT", required=True, help="results JSON; the feature cache goes next to it")
+    sp.add_argument("--table", metavar="OUT.md", help="Markdown table (default: OUT with .md)")
+    sp.add_argument("--plots", metavar="DIR", help="write qualitative figures (Figures 3-4 style) here")
+    sp.add_argument("--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: shipped)")
+    sp.add_argument("--superpoint-weights", metavar="FILE", help="SuperPoint weights; without, SuperPoint is n/a")
+    sp.add_argument("--max-pairs", type=int, default=100, help="pairs per scene, 0 = all (default 100)")
+    sp.add_argument("--max-perspective", type=float, default=60.0, help="deg (default 60)")
+    sp.add_argument("--min-overlap", type=float, default=0.1, help="covisible fraction (default 0.1)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--cache", metavar="DIR", help="feature cache root (default: next to --json)")
+
+
+def run(args) -> int:
+    import sys
+    from pathlib import Path
+
+    from ..errors import UserError
+
+    if args.eval_what == "patches":
+        from ..eval import patches
+
+        if args.n_pairs < 1:
+            raise UserError("--n-pairs must be >= 1")
+        res = patches.main(args.datasets, args.models, json_out=args.json, table_out=args.table,
+                           weights=args.weights, weights_dir=args.weights_dir, train_body=args.train_body,
+                           n_pairs=args.n_pairs, seed=args.seed, max_perspective=args.max_perspective,
+                           cross_body=not args.all_bodies, log=lambda m: print(m, file=sys.stderr))
+        print(patches.format_table(res), end="")
+        return 0
+    if args.eval_what == "stereo":
+        from ..eval import stereo
+
+        if not args.n_features or min(args.n_features) < 1:
+            raise UserError("--n-features must be positive")
+        if not args.features:
+            raise UserError("--features is empty")
+        conf = stereo.StereoConf(max_perspective=args.max_perspective, min_overlap=args.min_overlap,
+                                 max_pairs=args.max_pairs or None, seed=args.seed)
+        table = args.table or str(Path(args.json).with_suffix(".md"))
+        res = stereo.main(args.scenes, args.features, tuple(args.n_features), json_out=args.json, table_out=table,
+                          out_dir=args.cache, conf=conf, weights_dir=args.weights_dir,
+                          superpoint_weights=args.superpoint_weights, plots_dir=args.plots)
+        print(stereo.format_table(res), end="")
+        return 0
+    raise UserError("choose a benchmark: didymosnet eval patches ... | didymosnet eval stereo ...")

@@ -1,0 +1,549 @@
+"""Stereo matching benchmark, the AstroVision protocol (paper, "Stereo Matching", Table 2, Figs. 3–4).
+
+Two passes, as glue-factory does:
+
+1. **export** (:func:`export_features`): per (scene, feature, n) detect ≤ n keypoints in every
+   image used by a pair and describe them; stored in ``<out>/cache/<scene>/<feature>-n<n>.h5``
+   (one group per image name: ``keypoints`` (N, 2) OpenCV pixels, ``scales``, ``angles``,
+   ``scores``, ``octaves``, ``descriptors`` (N, D) float32 or (N, B) uint8) with a
+   ``config_hash`` attribute over the extractor name, its resolved options, its version
+   string (weights checksum) and n. A different hash invalidates the file.
+2. **score** (:func:`score_pair`): per image pair (A, B), mutual-NN matching (L2 for float,
+   Hamming for binary descriptors), ground truth, metrics and relative pose.
+
+Pairs (:func:`sample_pairs`): unordered pairs whose perspective change, the rotation angle of
+R_B R_Aᵀ, is ≤ ``max_perspective`` (60°, Driver et al. 2022) and whose covisible fraction
+(:func:`overlap`) is ≥ ``min_overlap``; a seeded random subset of ``max_pairs``.
+
+Ground truth (:func:`didymosnet.patches.correspond.match_pair`, reused): keypoint i of A has
+a GT match j in B when A's range at i is valid (and i is inside A's mask), its projection into
+B is inside B's frame and mask and not occluded (range test, 1 % relative), the nearest B
+keypoint j lies within ``max_px`` = 3 px and the relation is mutual (j's projection into A is
+nearest to i). The SIFT scale test used for patch datasets is switched off (``scale_tol=∞``):
+the benchmark scores positions only. GT matches are one-to-one.
+
+Definitions per pair, A → B (N_A = number of keypoints of A, "features"):
+
+* putative matches: the mutual-NN matches (i, j);
+* correct match: a putative match (i, j) that is a GT match;
+* correct non-match: a keypoint of A that has no putative match and no GT match;
+* precision = correct / putative (0 when there are no putative matches);
+* recall = correct / GT matches (pair left out of the mean when it has no GT match);
+* accuracy = (correct matches + correct non-matches) / N_A.
+
+Table values are means over pairs, in percent; "matches" is the mean number of putative
+matches. Pose (:func:`estimate_pose`): essential matrix by OpenCV RANSAC on the putative
+matches (points normalised by each image's K, threshold ``ransac_px`` / mean focal, confidence
+0.99999), ``cv2.recoverPose`` on each returned solution, the one with most cheirality inliers
+kept; error (:func:`pose_error`) = max(rotation angle of R_estᵀ R_gt, angle between the unit
+translations), degrees, the translation angle taken sign-free (min(e, 180° − e), SuperGlue
+convention: an essential matrix fixes t only up to sign). Fewer than 5 matches or a RANSAC
+failure count as 180°. AUC at 5/10/20° by :func:`didymosnet.metrics.pose_auc`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from ..metrics import pose_auc
+
+FAIL_DEG = 180.0
+MIN_POSE_MATCHES = 5
+AUC_THRESHOLDS = (5.0, 10.0, 20.0)
+
+
+@dataclass
+class StereoConf:
+    """Benchmark options (written to the JSON ``config``)."""
+
+    max_perspective: float = 60.0  # deg
+    min_overlap: float = 0.1  # covisible fraction of A's valid pixels
+    max_pairs: int | None = 100
+    seed: int = 0
+    max_px: float = 3.0  # GT distance, px
+    occlusion_tol: float = 0.01  # relative range difference
+    ransac_px: float = 1.0  # RANSAC threshold, px
+    ransac_conf: float = 0.99999
+
+
+# ----------------------------------------------------------------------------- metrics
+
+def match_metrics(matches: np.ndarray, gt_ia: np.ndarray, gt_ib: np.ndarray, n_features: int) -> dict:
+    """Precision / recall / accuracy (fractions) of putative ``matches`` (M, 2) (index into A, B)
+    against one-to-one GT matches ``gt_ia[k] ↔ gt_ib[k]``; ``n_features`` = keypoints of A.
+
+    Returns ``{"putative", "correct", "gt", "correct_nonmatches", "precision", "recall",
+    "accuracy", "correct_mask" (M,) bool}`` (module docstring for the definitions).
+    """
+    matches = np.asarray(matches, np.int64).reshape(-1, 2)
+    gt_of = np.full(n_features, -1, np.int64)
+    gt_of[np.asarray(gt_ia, np.int64)] = np.asarray(gt_ib, np.int64)
+    correct = gt_of[matches[:, 0]] == matches[:, 1] if len(matches) else np.zeros(0, bool)
+    matched = np.zeros(n_features, bool)
+    matched[matches[:, 0]] = True
+    nonmatch_ok = int(np.sum(~matched & (gt_of < 0)))
+    nc, npu, ngt = int(correct.sum()), len(matches), len(gt_ia)
+    return {"putative": npu, "correct": nc, "gt": ngt, "correct_nonmatches": nonmatch_ok,
+            "precision": nc / npu if npu else 0.0,
+            "recall": nc / ngt if ngt else float("nan"),
+            "accuracy": (nc + nonmatch_ok) / n_features if n_features else float("nan"),
+            "correct_mask": correct}
+
+
+def relative_pose(Ra, ta, Rb, tb) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of camera B relative to A (x_B = R x_A + t) from body→camera poses x_C = R x_body + t."""
+    R = np.asarray(Rb, np.float64) @ np.asarray(Ra, np.float64).T
+    return R, np.asarray(tb, np.float64).ravel() - R @ np.asarray(ta, np.float64).ravel()
+
+
+def rotation_angle_deg(R) -> float:
+    """Rotation angle of a 3×3 rotation matrix, degrees."""
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def pose_error(R_est, t_est, R_gt, t_gt) -> float:
+    """max(rotation error, sign-free translation-direction error), degrees (module docstring).
+
+    A zero ground-truth or estimated translation has no direction: its error counts as 180°.
+    """
+    e_r = rotation_angle_deg(np.asarray(R_est).T @ np.asarray(R_gt))
+    a, b = np.asarray(t_est, np.float64).ravel(), np.asarray(t_gt, np.float64).ravel()
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na < 1e-12 or nb < 1e-12:
+        return FAIL_DEG
+    e_t = float(np.degrees(np.arccos(np.clip(abs(a @ b) / (na * nb), 0.0, 1.0))))
+    return max(e_r, e_t)
+
+
+def _normalise(xy, K):
+    K = np.asarray(K, np.float64)
+    p = np.column_stack([np.asarray(xy, np.float64), np.ones(len(xy))]) @ np.linalg.inv(K).T
+    return p[:, :2] / p[:, 2:]
+
+
+def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999):
+    """Relative pose (R, t unit, inlier mask) of B w.r.t. A from matched pixels (M, 2) each,
+    or None when M < 5 or RANSAC / recoverPose fail."""
+    import cv2
+
+    if len(xa) < MIN_POSE_MATCHES or len(xa) != len(xb):
+        return None
+    na, nb = _normalise(xa, Ka), _normalise(xb, Kb)
+    f = np.mean([Ka[0][0], Ka[1][1], Kb[0][0], Kb[1][1]])
+    try:
+        E, inl = cv2.findEssentialMat(na, nb, np.eye(3), method=cv2.RANSAC, prob=conf, threshold=ransac_px / f)
+    except cv2.error:
+        return None
+    if E is None or E.size == 0 or E.shape[0] % 3:
+        return None
+    best = None
+    for Ei in np.split(E, E.shape[0] // 3):
+        try:
+            n, R, t, m = cv2.recoverPose(Ei, na, nb, np.eye(3), mask=inl.copy())
+        except cv2.error:
+            continue
+        if best is None or n > best[0]:
+            best = (n, R, t.ravel(), m.ravel() > 0)
+    if best is None or best[0] == 0:
+        return None
+    return best[1], best[2], best[3]
+
+
+def relative_pose_error(xa, xb, Ka, Kb, R_gt, t_gt, ransac_px: float = 1.0, conf: float = 0.99999) -> float:
+    """Pose error (degrees) of the pose estimated from matched pixels; 180° when < 5 matches or
+    the estimation fails (never raises)."""
+    est = estimate_pose(xa, xb, Ka, Kb, ransac_px, conf)
+    return FAIL_DEG if est is None else pose_error(est[0], est[1], R_gt, t_gt)
+
+
+# ----------------------------------------------------------------------------- scenes and pairs
+
+class SceneData:
+    """A loaded scene with cached views (depth, mask) by image id; checks depth up front."""
+
+    def __init__(self, path):
+        from ..scenes import load_scene
+
+        self.path = Path(path)
+        self.scene = load_scene(self.path)
+        self.ids = list(self.scene.image_ids)
+        if self.ids:
+            self.scene.load_depth(self.ids[0])  # UserError → `didymosnet render ... --depth-only`
+        self._views = {}
+        self.key = self.path.name if self.path.name not in ("c00", "c01", "c02") else \
+            f"{self.path.parent.name}_{self.path.name}"
+
+    def name(self, i) -> str:
+        return self.scene.names[i] if isinstance(self.scene.names, dict) else str(self.scene.image_path(i).name)
+
+    def view(self, i):
+        from ..patches.correspond import View
+
+        if i not in self._views:
+            R, t = self.scene.pose(i)
+            self._views[i] = View(self.scene.camera(i), np.asarray(R), np.asarray(t), self.scene.load_depth(i),
+                                  self.scene.load_mask(i).astype(bool))
+        return self._views[i]
+
+
+def overlap(va, vb, stride: int = 8, occlusion_tol: float = 0.01) -> float:
+    """Fraction of A's valid pixels (grid of ``stride`` px) visible and unoccluded in B."""
+    from ..features.detect import Keypoints
+    from ..patches.correspond import image_keypoints
+    from ..scenes.geometry import project, sample_depth
+
+    H, W = va.mask.shape
+    g = np.stack(np.meshgrid(np.arange(0, W, stride), np.arange(0, H, stride)), -1).reshape(-1, 2).astype(np.float32)
+    n = len(g)
+    a = image_keypoints(Keypoints(g, np.ones(n), np.zeros(n), np.zeros(n), np.zeros(n), "sift"), va)
+    X = a.X[a.valid]
+    if len(X) == 0:
+        return 0.0
+    uv, z, dist = project(vb.cam, vb.R, vb.t, X)
+    h, w = vb.mask.shape
+    ok = (z > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= h - 0.5)
+    rb = np.full(len(X), np.nan)
+    rb[ok] = sample_depth(vb.depth, uv[ok])
+    c = np.clip(np.rint(uv[:, 0]), 0, w - 1).astype(int)
+    r = np.clip(np.rint(uv[:, 1]), 0, h - 1).astype(int)
+    with np.errstate(invalid="ignore"):
+        vis = ok & vb.mask[r, c] & (np.abs(rb - dist) <= occlusion_tol * dist)
+    return float(vis.mean())
+
+
+def sample_pairs(sd: SceneData, conf: StereoConf) -> list[tuple[int, int, float, float]]:
+    """Seeded image pairs (id_a, id_b, perspective °, overlap) of a scene (module docstring)."""
+    from ..patches.pairs import select_pairs
+
+    Rs = np.stack([np.asarray(sd.scene.pose(i)[0]) for i in sd.ids]) if sd.ids else np.zeros((0, 3, 3))
+    pairs, ang = select_pairs(Rs, max_perspective=conf.max_perspective)
+    order = np.random.default_rng(conf.seed).permutation(len(pairs))
+    out = []
+    for k in order:
+        a, b = sd.ids[pairs[k][0]], sd.ids[pairs[k][1]]
+        ov = overlap(sd.view(a), sd.view(b), occlusion_tol=conf.occlusion_tol)
+        if ov >= conf.min_overlap:
+            out.append((a, b, float(ang[k]), ov))
+        if conf.max_pairs and len(out) >= conf.max_pairs:
+            break
+    return out
+
+
+# ----------------------------------------------------------------------------- features (pass 1)
+
+def _jsonable(v):
+    if isinstance(v, Path):
+        return str(v)
+    return v if isinstance(v, (int, float, str, bool, type(None))) else repr(v)
+
+
+def extractor_config(ext, n: int) -> dict:
+    """The resolved configuration that identifies an export (weights by checksum, not path)."""
+    conf = {k: _jsonable(v) for k, v in ext.conf.items() if k not in ("weights", "threads", "batch")}
+    conf["n_features"] = int(n)
+    return {"feature": ext.name, "version": ext.version, "conf": conf}
+
+
+def config_hash(cfg: dict) -> str:
+    return hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None) -> Path:
+    """Pass 1: features of ``image_ids`` into ``cache_dir/<scene>/<feature>-n<n>.h5`` (module docstring);
+    images already stored under the same config hash are skipped, another hash rewrites the file."""
+    import h5py
+
+    cfg = extractor_config(ext, n)
+    h = config_hash(cfg)
+    path = Path(cache_dir) / sd.key / f"{ext.name.replace('+', '_')}-n{n}.h5"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_file():
+        with h5py.File(path, "r") as f:
+            stale = f.attrs.get("config_hash") != h
+        if stale:
+            if log:
+                log(f"{path.name}: configuration changed, re-exporting")
+            path.unlink()
+    with h5py.File(path, "a") as f:
+        f.attrs["config_hash"] = h
+        f.attrs["config"] = json.dumps(cfg, sort_keys=True)
+        for i in image_ids:
+            key = sd.name(i)
+            if key in f:
+                continue
+            feat = ext(sd.scene.load_image(i))
+            g = f.create_group(key)
+            kp = feat.keypoints
+            g["keypoints"] = kp.xy.astype(np.float32)
+            g["scales"], g["angles"], g["scores"] = kp.scale, kp.angle, kp.score
+            g["octaves"] = np.asarray(kp.octave)
+            g["descriptors"] = feat.descriptors
+            g.attrs["detector"] = kp.detector
+            g.attrs["image_size"] = np.asarray(sd.scene.load_image(i).shape[::-1])
+    return path
+
+
+def read_features(f, key):
+    """(Keypoints, descriptors) of one image group of an export file."""
+    from ..features.detect import Keypoints
+
+    g = f[key]
+    kp = Keypoints(g["keypoints"][:], g["scales"][:], g["angles"][:], g["scores"][:], g["octaves"][:],
+                   str(g.attrs["detector"]))
+    return kp, g["descriptors"][:]
+
+
+# ----------------------------------------------------------------------------- scoring (pass 2)
+
+def score_pair(kpa, da, kpb, db, va, vb, conf: StereoConf) -> dict:
+    """Metrics and pose error of one pair (module docstring); also the matches for plots."""
+    from ..features.match import match_mutual_nn
+    from ..patches.correspond import image_keypoints, match_pair
+
+    if len(kpa) and len(kpb):
+        m, _ = match_mutual_nn(da, db)
+    else:
+        m = np.zeros((0, 2), np.int64)
+    a, b = image_keypoints(kpa, va), image_keypoints(kpb, vb)
+    gt = match_pair(a, b, va, vb, max_px=conf.max_px, occlusion_tol=conf.occlusion_tol, scale_tol=np.inf)
+    res = match_metrics(m, gt.ia, gt.ib, len(kpa))
+    R_gt, t_gt = relative_pose(va.R, va.t, vb.R, vb.t)
+    res["pose_error"] = relative_pose_error(kpa.xy[m[:, 0]], kpb.xy[m[:, 1]], va.cam.K, vb.cam.K, R_gt, t_gt,
+                                            conf.ransac_px, conf.ransac_conf)
+    res["matches"] = m
+    return res
+
+
+def summarize(per_pair: list[dict]) -> dict:
+    """Means over pairs (percent) and pose AUC (percent) of per-pair results."""
+    def mean(k):
+        v = np.array([p[k] for p in per_pair], np.float64)
+        v = v[np.isfinite(v)]
+        return float(100.0 * v.mean()) if len(v) else None
+
+    errs = [p["pose_error"] for p in per_pair]
+    auc = [100.0 * a for a in pose_auc(errs, AUC_THRESHOLDS)] if errs else [None] * 3
+    return {"n_pairs": len(per_pair),
+            "matches": float(np.mean([p["putative"] for p in per_pair])) if per_pair else None,
+            "precision": mean("precision"), "recall": mean("recall"), "accuracy": mean("accuracy"),
+            "auc5": auc[0], "auc10": auc[1], "auc20": auc[2],
+            "gt_matches": float(np.mean([p["gt"] for p in per_pair])) if per_pair else None}
+
+
+def _unavailable(scene, feature, n, reason) -> dict:
+    return {"scene": scene, "feature": feature, "n_features": n, "available": False, "reason": reason,
+            "n_pairs": 0, "matches": None, "precision": None, "recall": None, "accuracy": None,
+            "auc5": None, "auc10": None, "auc20": None}
+
+
+def feature_conf(feature: str, weights_dir=None, superpoint_weights=None) -> dict:
+    """Extractor options for a feature name: patch models read ``weights_dir/<model>.pt``."""
+    if feature == "superpoint":
+        return {"weights": superpoint_weights} if superpoint_weights else {}
+    if "+" in feature and weights_dir is not None:
+        return {"weights": Path(weights_dir) / f"{feature.partition('+')[2]}.pt"}
+    return {}
+
+
+def check_features(features) -> None:
+    """UserError naming the valid features when one of ``features`` is unknown (before any work)."""
+    from ..features.extractors import EXTRACTORS, list_features
+
+    for f in features:
+        det, plus, model = f.partition("+")
+        ok = f in EXTRACTORS
+        if plus and det in ("dog", "fast"):
+            from ..models import list_models
+
+            ok = model in list_models()
+        if not ok:
+            raise UserError(f"unknown feature {f!r}; valid: {', '.join(list_features())} "
+                            f"(or dog+MODEL, fast+MODEL)")
+
+
+def make_extractor(feature: str, n: int, weights_dir=None, superpoint_weights=None):
+    """(extractor, None) or (None, reason) when weights are missing; UserError for a bad name."""
+    from ..features.extractors import get_extractor
+
+    check_features([feature])
+    conf = feature_conf(feature, weights_dir, superpoint_weights)
+    if "weights" in conf and conf["weights"] is not None and not Path(conf["weights"]).is_file():
+        return None, f"weights not found: {conf['weights']}"
+    try:
+        return get_extractor(feature, n_features=n, **conf), None
+    except UserError as e:
+        if feature == "superpoint" or "weights" in str(e):
+            return None, str(e)
+        raise
+
+
+def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_stereo", conf: StereoConf | None = None,
+                    weights_dir=None, superpoint_weights=None, plots_dir=None, log=None) -> dict:
+    """Run the benchmark on every scene × feature × n; returns ``{"results", "config"}``.
+
+    Features without weights (SuperPoint without ``superpoint_weights``, patch models without
+    a weights file) give a record with ``"available": false`` and null metrics.
+    """
+    conf = conf or StereoConf()
+    log = log or (lambda m: None)
+    check_features(features)
+    cache = Path(out_dir) / "cache"
+    results, weights_used, plot_data = [], {}, {}
+    for sp in scenes:
+        sd = SceneData(sp)
+        pairs = sample_pairs(sd, conf)
+        log(f"{sd.key}: {len(pairs)} pairs (≤ {conf.max_perspective:g}°, overlap ≥ {conf.min_overlap:g})")
+        ids = sorted({p[0] for p in pairs} | {p[1] for p in pairs})
+        for feat in features:
+            for n in n_features:
+                ext, why = make_extractor(feat, n, weights_dir, superpoint_weights)
+                if ext is None:
+                    log(f"{sd.key} {feat} n={n}: unavailable ({why})")
+                    results.append(_unavailable(sd.key, feat, n, why))
+                    continue
+                if getattr(ext, "weights", None) is not None:
+                    weights_used[feat] = {"path": str(ext.weights), "version": ext.version}
+                path = export_features(sd, ids, ext, n, cache, log)
+                import h5py
+
+                per = []
+                with h5py.File(path, "r") as f:
+                    for a, b, ang, ov in pairs:
+                        kpa, da = read_features(f, sd.name(a))
+                        kpb, db = read_features(f, sd.name(b))
+                        r = score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)
+                        r.update(pair=(sd.name(a), sd.name(b)), perspective=ang, overlap=ov)
+                        per.append(r)
+                        if plots_dir is not None and n == max(n_features) and (a, b) == pairs[0][:2]:
+                            plot_data.setdefault(sd.key, []).append((feat, ext.binary, kpa, kpb, r, a, b))
+                s = summarize(per)
+                rec = {"scene": sd.key, "scene_dir": str(sp), "n_images": len(sd.ids), "feature": feat,
+                       "n_features": n, "available": True, "binary": bool(ext.binary), **s,
+                       "version": ext.version, "config_hash": config_hash(extractor_config(ext, n))}
+                log(f"{sd.key} {feat} n={n}: {s['n_pairs']} pairs, matches {_f(s['matches'], 0)}, "
+                    f"P {_f(s['precision'])} R {_f(s['recall'])} A {_f(s['accuracy'])} "
+                    f"AUC {_f(s['auc5'])}/{_f(s['auc10'])}/{_f(s['auc20'])}")
+                results.append(rec)
+        if plots_dir is not None and sd.key in plot_data:
+            for binary in (False, True):
+                rows = [d for d in plot_data[sd.key] if d[1] == binary]
+                if rows:
+                    out = Path(plots_dir) / f"stereo_{sd.key}_{'binary' if binary else 'float'}.png"
+                    plot_matches(sd, rows, out)
+                    log(f"wrote {out}")
+    cfg = {**asdict(conf), "scenes": [str(s) for s in scenes], "features": list(features),
+           "n_features": list(n_features), "weights_dir": None if weights_dir is None else str(weights_dir),
+           "superpoint_weights": None if superpoint_weights is None else str(superpoint_weights),
+           "weights_used": weights_used}
+    return {"results": results, "config": cfg}
+
+
+def _f(v, nd=1):
+    return "—" if v is None else f"{v:.{nd}f}"
+
+
+# ----------------------------------------------------------------------------- outputs
+
+def format_table(res: dict) -> str:
+    """Table 2 layout: full-precision then binary descriptors, per scene; values for the
+    smallest n with the largest in parentheses, e.g. ``42.5 (42.9)``."""
+    rows = res["results"]
+    ns = sorted({r["n_features"] for r in rows})
+    lo, hi = ns[0], ns[-1]
+    keys = ("matches", "precision", "recall", "accuracy", "auc5", "auc10", "auc20")
+    by = {(r["scene"], r["feature"], r["n_features"]): r for r in rows}
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    feats = list(dict.fromkeys(r["feature"] for r in rows))
+
+    binary = {r["feature"]: r.get("binary") for r in rows}
+
+    def is_bin(f):
+        return bool(binary.get(f)) if binary.get(f) is not None else (f == "orb" or f.startswith("fast+"))
+
+    npair = {s: max((r["n_pairs"] for r in rows if r["scene"] == s), default=0) for s in scenes}
+    lines = [f"Values for {lo} ({hi}) features; P, R, A and AUC in percent; mean over image pairs.", "",
+             "| Dataset | # Pairs | Feature | # Matches | P | R | A | AUC@5° | AUC@10° | AUC@20° |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for title, flag in (("Full-precision descriptors", False), ("Binary descriptors", True)):
+        fs = [f for f in feats if is_bin(f) == flag]
+        if not fs:
+            continue
+        lines.append(f"| **{title}** | | | | | | | | | |")
+        for s in scenes:
+            for k, f in enumerate(fs):
+                a, b = by.get((s, f, lo)), by.get((s, f, hi))
+                if a is None or not a.get("available", True):
+                    cells = ["n/a"] * len(keys)
+                else:
+                    cells = []
+                    for key in keys:
+                        nd = 0 if key == "matches" else 1
+                        c = _f(a[key], nd)
+                        if hi != lo and b is not None and b.get("available", True):
+                            c += f" ({_f(b[key], nd)})"
+                        cells.append(c)
+                first = k == 0
+                lines.append(f"| {s if first else ''} | {npair[s] if first else ''} | {f} | " + " | ".join(cells) + " |")
+    un = sorted({r["feature"] for r in rows if not r.get("available", True)})
+    if un:
+        lines += ["", "n/a: unavailable (no weights): " + ", ".join(un) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def plot_matches(sd: SceneData, rows, out, max_side: int = 384) -> Path:
+    """Figures 3–4 style: per feature one row with A | B side by side, correct matches as green
+    lines, keypoints of incorrect matches as red dots."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a_id, b_id = rows[0][5], rows[0][6]
+    ia, ib = sd.scene.load_image(a_id), sd.scene.load_image(b_id)
+    h = max(ia.shape[0], ib.shape[0])
+    canvas = np.zeros((h, ia.shape[1] + ib.shape[1]), np.uint8)
+    canvas[: ia.shape[0], : ia.shape[1]] = ia
+    canvas[: ib.shape[0], ia.shape[1]:] = ib
+    off = ia.shape[1]
+    scale = min(1.0, max_side / h)
+    fig, axes = plt.subplots(len(rows), 1, figsize=(2 * 3.2, 3.2 * len(rows)), dpi=max(60, int(100 * scale)),
+                             squeeze=False)
+    for ax, (feat, _, kpa, kpb, r, _a, _b) in zip(axes[:, 0], rows):
+        ax.imshow(canvas, cmap="gray", vmin=0, vmax=255)
+        m, ok = r["matches"], r["correct_mask"]
+        for (i, j) in m[ok]:
+            ax.plot([kpa.xy[i, 0], kpb.xy[j, 0] + off], [kpa.xy[i, 1], kpb.xy[j, 1]], "-", color="lime", lw=0.6)
+        bad = m[~ok]
+        ax.plot(kpa.xy[bad[:, 0], 0], kpa.xy[bad[:, 0], 1], ".", color="red", ms=2)
+        ax.plot(kpb.xy[bad[:, 1], 0] + off, kpb.xy[bad[:, 1], 1], ".", color="red", ms=2)
+        ax.set_title(f"{feat}: {int(ok.sum())} correct / {len(m)} matches, pose err {r['pose_error']:.1f}°",
+                     fontsize=8)
+        ax.axis("off")
+    fig.suptitle(f"{sd.key}: {sd.name(a_id)} ↔ {sd.name(b_id)}", fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def main(scenes, features, n_features=(500, 1000), json_out=None, table_out=None, out_dir=None, **kw) -> dict:
+    """Library entry point of ``didymosnet eval stereo``: run, then write JSON and Markdown."""
+    out_dir = Path(out_dir or (Path(json_out).parent if json_out else "eval_stereo"))
+    res = evaluate_stereo(scenes, features, n_features, out_dir=out_dir,
+                          log=lambda m: print(m, file=sys.stderr), **kw)
+    if json_out:
+        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_out).write_text(json.dumps(res, indent=1) + "\n")
+    if table_out:
+        Path(table_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(table_out).write_text(format_table(res))
+    return res
