@@ -1,19 +1,19 @@
 """Procedural multi-scale surface detail on top of a coarse shape model (numba kernels).
 
-The coarse mesh has no relief below its facet size ``L`` (25 m for Bennu, 260 m for Eros). The detail
-is a height field ``h(X)`` of the **body-fixed 3D position** ``X`` (scene units), displaced along the
-normal of the mesh facet a ray hits, so every view sees the same surface:
+The coarse meshes have no relief below their facet size (25 m for Bennu, 260 m for Eros). The detail is
+a height field ``h(X)`` of the **body-fixed 3D position** ``X`` (scene units), displaced along the normal
+of the mesh facet a ray hits, so every view sees the same surface:
 
     surface = { X : (X - p0) . n_f = h(X) }   near facet f (point p0, outward unit normal n_f)
 
-``h`` is the sum of
+``h`` is the sum of (lengths in units of ``scale`` ~ bounding radius / 30)
 
 * craters: simple-crater bowls with raised rims (depth/diameter 0.04-0.2, rim height 0.2 x depth, fresh
-  ones deepest), centres drawn per cell of rotated 3D grids, one grid per octave of size (radius from
-  ~L down to ~L/100); with equal crater probability per cell the cumulative size-frequency
-  distribution is a power law N(>D) ~ D^-2 (the equilibrium slope), steeper when ``crater_slope > 2``;
-* boulders (rubble piles, Bennu / Itokawa; sparse elsewhere): ellipsoidal domes combined by max, with a
-  power-law SFD and per-boulder albedo;
+  ones deepest), centres drawn per cell of randomly rotated 3D grids, one grid per octave (radius from
+  1.5 scale down by 2x per octave); equal expected count per cell gives a cumulative size-frequency
+  distribution N(>D) ~ D^-2 (the equilibrium slope), steeper when ``crater_slope > 2``;
+* boulders (rubble piles, Bennu / Itokawa; sparse elsewhere): lumpy ellipsoidal blocks combined by max,
+  with a steeper power-law SFD (``boulder_slope``) and per-boulder albedo;
 * fractal relief: fBm of 3D value noise (Hurst exponent ``hurst``).
 
 Albedo varies with 3D low-frequency noise and per boulder. ``h`` and its exact gradient come from the
@@ -377,8 +377,9 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
     at range ``s0`` with normal ``N``. Returns s (NaN: none), grad h, albedo factor, height at root.
 
     g(s) = (s0 - s) |D.n| - h(C + s D) is positive above the surface; it is sampled at ``n_march``
-    heights from h_max down to h_min (stopping at the first sign change) and refined by ``n_refine``
-    Illinois (regula falsi) steps.
+    heights from h_max down to h_min (stopping at the first sign change), refined by ``n_refine``
+    Illinois (regula falsi) steps and a final secant step. ``pix_angle`` (rad/px) sets the footprint
+    used to fade sub-pixel octaves out of the returned gradient.
     """
     n = D.shape[0]
     out_s = np.full(n, np.nan)
