@@ -1,0 +1,47 @@
+"""``didymosnet demo``: offline comparison of SIFT and DidymosNet on bundled real frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+NAME = "demo"
+HELP = "offline demo: SIFT vs DidymosNet on bundled OSIRIS-REx TAG frames (table + figures)"
+DESCRIPTION = """\
+Extract SIFT and DidymosNet features (the TAGSAM arm masked) on the 9 bundled OSIRIS-REx SamCam TAG
+frames of Bennu, match consecutive frames (mutual NN), verify with a fundamental-matrix RANSAC (5 px)
+and print keypoints, putative matches, inliers, inlier ratio and extraction time per image. Writes
+demo_matches.png, demo_tracks.png and results.json to --out. DidymosNet rows use the shipped weights;
+without them they are skipped with a message (or use --weights FILE). No network access needed."""
+EPILOG = """\
+examples:
+  didymosnet demo
+  didymosnet demo --out /tmp/demo --weights runs/didymosnet/model.pt"""
+
+
+def add_arguments(p):
+    p.add_argument("--out", type=Path, default=Path("didymosnet-demo"), help="output folder (default ./didymosnet-demo)")
+    p.add_argument("--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: shipped)")
+    p.add_argument("--n-features", type=int, default=1000, help="keypoints per image (default 1000)")
+    p.add_argument("--fast", action="store_true", help="3 frames, 500 keypoints (CI smoke test)")
+    p.add_argument("--random-weights", action="store_true",
+                   help="run DidymosNet rows with UNTRAINED weights when none are shipped (pipeline test only)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args) -> int:
+    import time
+
+    from ..demo import format_table, run_demo
+
+    t = time.perf_counter()
+    r = run_demo(args.out, args.fast, args.weights, args.random_weights, args.n_features, progress=not args.quiet)
+    print(f"OSIRIS-REx SamCam TAG frames ({'3' if args.fast else '9'} frames, TAGSAM arm masked), "
+          "consecutive pairs, mutual NN + F-RANSAC 5 px:")
+    print(format_table(r["rows"]))
+    for n in r["notes"]:
+        print(f"note: {n}")
+    label, s = r["tracks"]
+    print(f"tracks ({label}): {s['n_tracks']} tracks >= 2 frames, mean length {s['mean_length']:.1f}, "
+          f"max {s['max_length']} of {s['n_frames']} frames")
+    print("wrote " + ", ".join(str(f) for f in r["files"]) + f"  ({time.perf_counter() - t:.0f} s)")
+    return 0

@@ -1,0 +1,56 @@
+"""``didymosnet match-images``: match two images and report putative / RANSAC inlier counts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+NAME = "match-images"
+HELP = "match two images: keypoints, putative matches, fundamental-matrix RANSAC inliers"
+DESCRIPTION = """\
+Extract features in both images, match them (mutual NN, optional ratio test) and verify with a
+fundamental-matrix RANSAC (threshold --ransac-px, default 5 px). Prints the counts; --plot draws the
+images side by side with inliers green and outliers red; --json writes n_keypoints0, n_keypoints1,
+n_putative, n_inliers (plus feature, version, ms_per_image)."""
+EPILOG = """\
+example:
+  didymosnet match-images src/didymosnet/data/orex_tag/tag_00.png src/didymosnet/data/orex_tag/tag_05.png \\
+      --features sift --mask tag --plot pair.png --json pair.json"""
+
+
+def add_arguments(p):
+    p.add_argument("image0", type=Path)
+    p.add_argument("image1", type=Path)
+    p.add_argument("--features", default="sift", help="feature name (default sift)")
+    p.add_argument("--n-features", type=int, default=2000)
+    p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
+    p.add_argument("--ratio", type=float, help="Lowe ratio threshold (default: none)")
+    p.add_argument("--ransac-px", type=float, default=5.0, help="RANSAC threshold, px (default 5)")
+    p.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (TAGSAM arm)")
+    p.add_argument("--plot", type=Path, metavar="PNG")
+    p.add_argument("--json", type=Path, metavar="OUT")
+
+
+def run(args) -> int:
+    import json
+
+    from ..tools.matching import match_image_pair
+
+    r = match_image_pair(args.image0, args.image1, args.features, args.n_features, args.weights, args.ratio,
+                         args.ransac_px, args.mask)
+    res = {"feature": r.feature, "n_keypoints0": len(r.kp0), "n_keypoints1": len(r.kp1),
+           "n_putative": r.pair.n_putative, "n_inliers": r.pair.n_inliers,
+           "inlier_ratio": r.pair.n_inliers / r.pair.n_putative if r.pair.n_putative else 0.0,
+           "ms_per_image": round(r.ms_extract, 1)}
+    print(f"{r.feature}: keypoints {res['n_keypoints0']} / {res['n_keypoints1']}, putative {res['n_putative']}, "
+          f"inliers {res['n_inliers']} ({100 * res['inlier_ratio']:.0f} %), {res['ms_per_image']:.0f} ms/image")
+    if args.plot:
+        from ..tools.plots import plot_matches
+
+        plot_matches(args.plot, r.img0, r.img1, r.kp0, r.kp1, r.pair.matches, r.pair.inliers,
+                     f"{r.feature}: {res['n_inliers']} inliers / {res['n_putative']} putative "
+                     f"(F-RANSAC {args.ransac_px:g} px)")
+        print(f"plot: {args.plot}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(res, indent=2) + "\n")
+    return 0

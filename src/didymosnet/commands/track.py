@@ -1,0 +1,56 @@
+"""``didymosnet track``: frame-to-frame tracking with persistent track ids."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+NAME = "track"
+HELP = "track features through an image sequence, GIF or video (persistent track ids)"
+DESCRIPTION = """\
+Match each frame to the previous one (mutual NN + optional ratio test), keep the fundamental-matrix
+RANSAC inliers and chain them into tracks with persistent ids. Prints track-length statistics
+(tracks seen in >= 2 frames: count, mean / median / max length in frames) and writes them with all
+keypoints and track ids to --out (layout: docs/cli.md). --mask excludes part of the view (nonzero =
+use): 'tag' is the built-in mask of the OSIRIS-REx TAGSAM arm (lower left of the SamCam TAG frames),
+used by default for the bundled TAG data; --mask none disables it."""
+EPILOG = """\
+example (the TAG descent, 42 frames):
+  didymosnet track /work/shared/data/orex_samcam_tag_sequence/ocams_tag.gif --features sift \\
+      --out tag_tracks.h5 --plot tag_plots"""
+
+
+def add_arguments(p):
+    p.add_argument("inputs", nargs="+", metavar="SEQUENCE_DIR|VIDEO|GIF")
+    p.add_argument("--features", default="sift", help="feature name (default sift)")
+    p.add_argument("--n-features", type=int, default=2000)
+    p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
+    p.add_argument("--out", type=Path, required=True, help="tracks .h5 file")
+    p.add_argument("--plot", type=Path, metavar="DIR", help="write DIR/tracks.png")
+    p.add_argument("--mask", help="mask image, 'tag' or 'none' (default: 'tag' for the bundled TAG data)")
+    p.add_argument("--ratio", type=float, help="Lowe ratio threshold (default: none)")
+    p.add_argument("--ransac-px", type=float, default=5.0, help="RANSAC threshold, px (default 5)")
+    p.add_argument("--quiet", action="store_true")
+
+
+def run(args) -> int:
+    from ..tools.extract import make_extractor
+    from ..tools.images import load_mask
+    from ..tools.tracking import default_mask_for, track_sequence, track_stats, write_tracks
+
+    mask = args.mask if args.mask is not None else default_mask_for(args.inputs)
+    ext = make_extractor(args.features, args.n_features, args.weights)
+    tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet)
+    write_tracks(tr, args.out)
+    s = track_stats(tr)
+    print(f"{args.features}: {s['n_frames']} frames, {s['mean_keypoints']:.0f} keypoints/frame, "
+          f"{s['mean_inliers']:.0f} inliers/frame pair; {s['n_tracks']} tracks (>= 2 frames): length mean "
+          f"{s['mean_length']:.1f}, median {s['median_length']:.0f}, max {s['max_length']}; "
+          f"{s['n_tracks_ge5']} tracks >= 5 frames" + (f"; mask: {mask}" if mask else ""))
+    if args.plot:
+        from ..tools.plots import plot_tracks
+
+        out = Path(args.plot) / "tracks.png"
+        plot_tracks(out, tr, frames, mask=load_mask(mask, frames[0].shape) if mask else None,
+                    title=f"{args.features} tracks, {s['n_frames']} frames")
+        print(f"plot: {out}")
+    return 0

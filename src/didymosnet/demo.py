@@ -1,0 +1,125 @@
+"""``didymosnet demo``: SIFT vs DidymosNet on the bundled OSIRIS-REx TAG frames, offline.
+
+Pipeline per feature: extract (TAGSAM arm masked, :func:`didymosnet.tools.images.tag_mask`)
+→ mutual-NN matching of consecutive bundled frames (5 GIF frames apart) → fundamental-matrix
+RANSAC (5 px). The table averages over images (keypoints, ms) and frame pairs (putative,
+inliers). The frames have no ground-truth poses, so match lines are coloured by RANSAC
+inlier status, not by correctness. The tracking figure shows the feature with the most
+inliers per pair (named in its title). DidymosNet rows need the shipped weights
+(``src/didymosnet/weights/<model>.pt``) or ``weights=``; without them the row is skipped
+with a message (``random_weights=True`` runs untrained nets, labelled as such, to test the
+pipeline only).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+DEFAULT_OUT = Path("didymosnet-demo")
+
+
+@dataclass
+class Row:
+    feature: str
+    label: str
+    keypoints: float
+    putative: float
+    inliers: float
+    inlier_ratio: float
+    ms: float
+
+
+def _candidates(weights=None, random_weights=False):
+    """(feature name, label, extractor kwargs) to run, and messages for the ones skipped."""
+    from .models.zoo import pretrained_path
+
+    todo, notes = [("sift", "SIFT (OpenCV)", {})], []
+    for feat, model, label in (("dog+didymosnet", "didymosnet", "DidymosNet (DoG, float)"),
+                               ("fast+didymosnet_pm", "didymosnet_pm", "DidymosNet± (FAST, binary)")):
+        if model == "didymosnet" and weights is not None:
+            todo.append((feat, f"{label}, {Path(weights).name}", {"weights": weights}))
+        elif pretrained_path(model).is_file():
+            todo.append((feat, label, {}))
+        elif random_weights:
+            todo.append((feat, f"{label}, UNTRAINED random weights", {"allow_random": True}))
+        else:
+            notes.append(f"{feat}: skipped, no shipped weights ({pretrained_path(model).name} not in "
+                         f"src/didymosnet/weights/)" + ("; pass --weights FILE" if model == "didymosnet" else ""))
+    return todo, notes
+
+
+def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_features=1000, progress=True,
+             log=print) -> dict:
+    """Run the demo; writes ``out/demo_matches.png``, ``out/demo_tracks.png``, ``out/results.json``.
+
+    ``fast``: 3 frames and 500 keypoints (for CI). Returns {"rows": [Row], "notes": [...], "files": [...]}.
+    """
+    import json
+
+    from tqdm import tqdm
+
+    from .data import tag_frames
+    from .features.extractors import get_extractor
+    from .features.io import read_gray
+    from .tools.extract import extract_image
+    from .tools.images import tag_mask
+    from .tools.matching import match_pair
+    from .tools.plots import plot_match_grid, plot_tracks
+    from .tools.tracking import link_tracks, track_stats
+
+    out = Path(out)
+    paths = tag_frames()
+    if not paths:
+        raise UserError("bundled TAG frames are missing from the installation (didymosnet/data/orex_tag)")
+    if fast:
+        paths, n_features = paths[:3], min(n_features, 500)
+    imgs = [read_gray(p) for p in paths]
+    names = [p.name for p in paths]
+    mask = tag_mask(imgs[0].shape)
+    todo, notes = _candidates(weights, random_weights)
+    rows, panels, tracked = [], [], None
+    for feat, label, kw in todo:
+        ext = get_extractor(feat, n_features=n_features, **kw)
+        feats, t = [], time.perf_counter()
+        for im in tqdm(imgs, desc=feat, unit="img", disable=not progress, leave=False):
+            feats.append(extract_image(ext, im, mask))
+        ms = (time.perf_counter() - t) * 1000.0 / len(imgs)
+        pairs = [match_pair(a["keypoints"], a["descriptors"], b["keypoints"], b["descriptors"], None, "fundamental")
+                 for a, b in zip(feats[:-1], feats[1:])]
+        put = np.array([p.n_putative for p in pairs], float)
+        inl = np.array([p.n_inliers for p in pairs], float)
+        rows.append(Row(feat, label, float(np.mean([len(f["keypoints"]) for f in feats])), float(put.mean()),
+                        float(inl.mean()), float(inl.sum() / put.sum()) if put.sum() else 0.0, ms))
+        p = pairs[0]
+        panels.append((imgs[0], imgs[1], feats[0]["keypoints"], feats[1]["keypoints"], p.matches, p.inliers,
+                       f"{label}: {p.n_inliers} inliers (green) / {p.n_putative} putative, "
+                       f"{names[0]} → {names[1]}"))
+        if tracked is None or inl.mean() > tracked[0]:  # tracking figure: the feature with most inliers
+            tracked = (float(inl.mean()), label, link_tracks(names, feats, pairs=pairs))
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "demo_matches.png", out / "demo_tracks.png", out / "results.json"]
+    plot_match_grid(files[0], panels, "OSIRIS-REx SamCam TAG frames (Bennu), mutual NN + F-RANSAC 5 px; "
+                                      "red = RANSAC outlier (no ground truth)")
+    _, label, tr = tracked
+    plot_tracks(files[1], tr, imgs, n_panels=min(3, len(imgs) - 1), min_length=2, tail=4, mask=mask,
+                title=f"{label}: tracks over the bundled TAG frames (every 5th GIF frame)")
+    stats = track_stats(tr)
+    files[2].write_text(json.dumps({"rows": [r.__dict__ for r in rows], "notes": notes,
+                                    "tracks": {"feature": label, **stats}, "frames": names}, indent=2) + "\n")
+    return {"rows": rows, "notes": notes, "files": files, "tracks": (label, stats)}
+
+
+def format_table(rows) -> str:
+    """Plain-text comparison table."""
+    head = f"{'feature':<44} {'keypoints':>9} {'putative':>9} {'inliers':>8} {'inlier %':>8} {'ms/img':>8}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r.label:<44} {r.keypoints:>9.0f} {r.putative:>9.0f} {r.inliers:>8.0f} "
+                     f"{100 * r.inlier_ratio:>8.1f} {r.ms:>8.0f}")
+    return "\n".join(lines)

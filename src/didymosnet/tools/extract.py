@@ -1,0 +1,111 @@
+"""``extract``: images → hloc-style features file (layout in :mod:`.h5files`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from . import h5files
+from .images import MAX_SIDE, cap_size, collect_images, load_mask, to_original
+
+
+@dataclass
+class ExtractResult:
+    out: Path
+    written: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (name, one-line reason)
+    n_keypoints: dict = field(default_factory=dict)
+
+
+def make_extractor(feature: str, n_features: int, weights=None, superpoint_weights=None, allow_random=False):
+    """An extractor from CLI-level options (weights only for patch models, SuperPoint weights for superpoint)."""
+    from ..features.extractors import get_extractor
+
+    conf = {"n_features": int(n_features)}
+    if feature == "superpoint":
+        conf["weights"] = superpoint_weights
+    elif "+" in feature:
+        conf["weights"] = weights
+        if allow_random:
+            conf["allow_random"] = True
+    elif weights is not None:
+        raise UserError(f"--weights does not apply to {feature!r} (only to dog+MODEL / fast+MODEL)")
+    return get_extractor(feature, **conf)
+
+
+def extract_image(ext, img: np.ndarray, mask=None, max_side: int = MAX_SIDE) -> dict:
+    """Features of one uint8 image as the h5 datasets; big images are downscaled to ``max_side``
+    for detection and keypoints/scales mapped back to original pixels."""
+    h, w = img.shape
+    small, fac = cap_size(img, max_side)
+    if mask is not None and fac != 1.0:
+        mask, _ = cap_size(mask, max_side)
+    f = ext(small, mask)
+    kp = f.keypoints
+    return {"keypoints": to_original(kp.xy, fac), "scales": kp.scale * np.float32(fac), "scores": kp.score,
+            "descriptors": f.descriptors, "image_size": (w, h)}
+
+
+def extract_features(inputs, out, feature="dog+didymosnet", n_features=2000, weights=None, superpoint_weights=None,
+                     overwrite=False, progress=True, max_side=MAX_SIDE, mask=None, allow_random=False,
+                     log=None) -> ExtractResult:
+    """Extract features of every input image into ``out`` (h5), resuming an existing file.
+
+    Images already in the file are skipped unless ``overwrite``. A file written by another
+    feature/model version is refused (UserError) unless ``overwrite`` (then it is replaced).
+    Per-image failures (corrupt file, unreadable FITS) are reported through ``log`` and
+    collected in ``result.failed``; the other images are still processed.
+    """
+    from tqdm import tqdm
+
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    out = Path(out)
+    h5files.resolve_out(out, overwrite)
+    items, root = collect_images(inputs)
+    ext = make_extractor(feature, n_features, weights, superpoint_weights, allow_random)
+    version = ext.version
+    res = ExtractResult(out)
+    if out.exists():
+        with h5files.open_h5(out, "r") as f:
+            same = str(f.attrs.get("feature", feature)) == feature and str(f.attrs.get("version", version)) == version
+        if not same:
+            if not overwrite:
+                with h5files.open_h5(out, "r") as f:
+                    h5files.check_header(f, out, feature, version)
+            out.unlink()
+    conf = {"n_features": int(n_features), "max_side": max_side, "weights": str(weights) if weights else None,
+            "root": str(root)}
+    with h5files.open_h5(out, "a") as f:
+        h5files.cleanup(f)
+        h5files.write_header(f, feature, version, conf=json.dumps(conf))
+        done = set(h5files.list_groups(f))
+    mask_cache = {}
+    for it in tqdm(items, desc=f"extract {feature}", unit="img", disable=not progress):
+        if it.name in done and not overwrite:
+            res.skipped.append(it.name)
+            continue
+        try:
+            img = it.load()
+            m = None
+            if mask is not None:
+                if img.shape not in mask_cache:
+                    mask_cache[img.shape] = load_mask(mask, img.shape)
+                m = mask_cache[img.shape]
+            d = extract_image(ext, img, m, max_side)
+        except UserError as e:
+            res.failed.append((it.name, str(e)))
+            log(f"didymosnet extract: skipped {it.name}: {e}")
+            continue
+        # open/close per image: the file on disk is consistent between images
+        with h5files.open_h5(out, "a") as f:
+            h5files.write_features(f, it.name, d["keypoints"], d["scales"], d["scores"], d["descriptors"],
+                                   d["image_size"])
+        res.written.append(it.name)
+        res.n_keypoints[it.name] = len(d["keypoints"])
+    return res

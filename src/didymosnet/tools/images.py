@@ -1,0 +1,158 @@
+"""Image inputs for the pipeline: expand inputs to named images, cap the size, masks.
+
+Names are paths relative to the image root (the folder given, or the common parent of
+the files given), with ``/`` separators; frames of an animated GIF/TIFF or a video are
+named ``<file name>/<frame index:04d>``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from ..features.io import list_images, read_frames, read_gray
+
+MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detection (bounded memory)
+VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".m4v")
+MULTI_FRAME = (".gif", ".tif", ".tiff")
+
+
+@dataclass
+class ImageItem:
+    """One image to process: ``name`` (key in h5 files) and a loader of the H×W uint8 image."""
+
+    name: str
+    path: Path
+    frame: int | None = None  # frame index inside a multi-frame file
+
+    def load(self) -> np.ndarray:
+        if self.frame is None:
+            return read_gray(self.path)
+        return _frames(self.path)[self.frame]
+
+
+_FRAME_CACHE: dict[Path, list[np.ndarray]] = {}
+
+
+def _frames(path: Path) -> list[np.ndarray]:
+    if path not in _FRAME_CACHE:
+        _FRAME_CACHE.clear()
+        _FRAME_CACHE[path] = read_video(path) if path.suffix.lower() in VIDEO_EXTENSIONS else read_frames(path)
+    return _FRAME_CACHE[path]
+
+
+def read_video(path: Path) -> list[np.ndarray]:
+    """All frames of a video file (OpenCV) as H×W uint8 gray."""
+    import cv2
+
+    if not path.is_file():
+        raise UserError(f"video file not found: {path}")
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, fr = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(fr, cv2.COLOR_BGR2GRAY) if fr.ndim == 3 else fr)
+    cap.release()
+    if not frames:
+        raise UserError(f"cannot read any video frame from {path}")
+    return frames
+
+
+def _n_frames(path: Path) -> int:
+    if path.suffix.lower() in VIDEO_EXTENSIONS:
+        return len(_frames(path))
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as im:
+            return int(getattr(im, "n_frames", 1))
+    except (UnidentifiedImageError, OSError, ValueError):
+        return 1  # let the reader raise its one-line error later
+
+
+def collect_images(inputs) -> tuple[list[ImageItem], Path]:
+    """Expand inputs (folder, glob, .txt list, files, GIF/video) → (items, root).
+
+    Animated GIF/TIFF and videos expand into one item per frame.
+    """
+    if isinstance(inputs, (str, Path)):
+        inputs = [inputs]
+    paths: list[Path] = []
+    for s in inputs:
+        p = Path(s)
+        if p.suffix.lower() in VIDEO_EXTENSIONS:
+            if not p.is_file():
+                raise UserError(f"video file not found: {p}")
+            paths.append(p)
+        else:
+            paths.extend(list_images(s))
+    if len(inputs) == 1 and Path(inputs[0]).is_dir():
+        root = Path(inputs[0])
+    else:
+        root = Path(os.path.commonpath([str(q.resolve().parent) for q in paths]))
+    items = []
+    for p in paths:
+        try:
+            rel = p.resolve().relative_to(root.resolve()).as_posix()
+        except ValueError:
+            rel = p.name
+        n = _n_frames(p) if p.suffix.lower() in MULTI_FRAME + VIDEO_EXTENSIONS else 1
+        if n > 1:
+            items.extend(ImageItem(f"{rel}/{i:04d}", p, i) for i in range(n))
+        else:
+            items.append(ImageItem(rel, p))
+    return items, root
+
+
+def cap_size(img: np.ndarray, max_side: int = MAX_SIDE) -> tuple[np.ndarray, float]:
+    """Downscale so that max(H, W) <= max_side; returns (image, factor original/scaled px)."""
+    import cv2
+
+    h, w = img.shape[:2]
+    if max_side is None or max(h, w) <= max_side:
+        return img, 1.0
+    f = max(h, w) / float(max_side)
+    out = cv2.resize(img, (max(1, round(w / f)), max(1, round(h / f))), interpolation=cv2.INTER_AREA)
+    return out, max(h, w) / float(max(out.shape))
+
+
+def to_original(xy: np.ndarray, factor: float) -> np.ndarray:
+    """Keypoints (N, 2) in a downscaled image → original pixels (pixel centres at integers)."""
+    if factor == 1.0:
+        return xy
+    return ((xy + 0.5) * factor - 0.5).astype(np.float32)
+
+
+# OSIRIS-REx SamCam TAG sequence (400×400): the TAGSAM head and arm, lower left of the view.
+# Polygon (x, y) in pixels of a 400×400 frame, drawn with a ~10 px margin around the arm.
+TAG_ARM_POLYGON = np.array([(112, 140), (252, 138), (318, 196), (318, 312), (262, 372), (250, 400),
+                            (148, 400), (148, 262), (112, 232)], np.int32)
+
+
+def tag_mask(shape=(400, 400)) -> np.ndarray:
+    """Default mask of the bundled TAG sequence: 255 = use, 0 = TAGSAM arm (scaled to ``shape``)."""
+    import cv2
+
+    h, w = shape
+    m = np.full((h, w), 255, np.uint8)
+    poly = (TAG_ARM_POLYGON * np.array([w / 400.0, h / 400.0])).round().astype(np.int32)
+    cv2.fillPoly(m, [poly], 0)
+    return m
+
+
+def load_mask(spec: str | None, shape) -> np.ndarray | None:
+    """``None`` / "none" → no mask; "tag" → :func:`tag_mask`; else an image file (nonzero = use)."""
+    if spec is None or spec == "none":
+        return None
+    if spec == "tag":
+        return tag_mask(shape)
+    m = read_gray(spec)
+    if m.shape != tuple(shape):
+        raise UserError(f"mask {spec} is {m.shape[1]}×{m.shape[0]} px but the images are {shape[1]}×{shape[0]}")
+    return np.where(m > 0, 255, 0).astype(np.uint8)

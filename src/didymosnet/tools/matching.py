@@ -1,0 +1,281 @@
+"""``match`` / ``match-images``: mutual nearest neighbours + OpenCV RANSAC verification.
+
+Geometric verification (all pixel coordinates in the OpenCV convention, original pixels):
+
+* ``fundamental``: ``cv2.findFundamentalMat(..., cv2.FM_RANSAC, ransac_px, 0.999)``; the
+  threshold is the point-to-epipolar-line distance in pixels. Needs >= 8 matches.
+* ``essential``: points normalised with the intrinsics K (fx, fy, cx, cy in pixels),
+  ``cv2.findEssentialMat`` on normalised coordinates with threshold ``ransac_px / mean(fx, fy)``.
+  Needs >= 5 matches.
+
+Fewer matches than needed → zero inliers (not an error).
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UserError
+from . import h5files
+
+RANSAC_PX = 5.0
+CONFIDENCE = 0.999
+
+
+def similarity(dist: np.ndarray, binary: bool, dim: int) -> np.ndarray:
+    """Descriptor distance → score in [0, 1]: 1 − d/bits (Hamming), 1 − d²/4 (unit-L2 float)."""
+    if binary:
+        return (1.0 - dist / float(dim * 8)).astype(np.float32)
+    return np.clip(1.0 - dist.astype(np.float32) ** 2 / 4.0, 0.0, 1.0)
+
+
+def verify(p0: np.ndarray, p1: np.ndarray, method: str = "fundamental", ransac_px: float = RANSAC_PX,
+           K0=None, K1=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+    """RANSAC on putative correspondences p0, p1 (M, 2) px → (inlier mask (M,) bool, model 3×3 or None)."""
+    import cv2
+
+    m = len(p0)
+    none = np.zeros(m, bool), None
+    p0 = np.asarray(p0, np.float64).reshape(-1, 2)
+    p1 = np.asarray(p1, np.float64).reshape(-1, 2)
+    cv2.setRNGSeed(seed)
+    if method == "fundamental":
+        if m < 8:
+            return none
+        F, inl = cv2.findFundamentalMat(p0, p1, cv2.FM_RANSAC, ransac_px, CONFIDENCE)
+        if F is None or inl is None:
+            return none
+        return inl.ravel().astype(bool), F[:3]
+    if method == "essential":
+        if K0 is None or K1 is None:
+            raise UserError("--verify essential needs intrinsics: --camera COLMAP_DIR or --fx --fy --cx --cy")
+        if m < 5:
+            return none
+        n0 = cv2.undistortPoints(p0.reshape(-1, 1, 2), np.asarray(K0, float), None).reshape(-1, 2)
+        n1 = cv2.undistortPoints(p1.reshape(-1, 1, 2), np.asarray(K1, float), None).reshape(-1, 2)
+        f = 0.25 * (K0[0][0] + K0[1][1] + K1[0][0] + K1[1][1])
+        E, inl = cv2.findEssentialMat(n0, n1, np.eye(3), cv2.RANSAC, CONFIDENCE, ransac_px / f)
+        if E is None or inl is None:
+            return none
+        return inl.ravel().astype(bool), E[:3]
+    raise UserError(f"unknown --verify {method!r}; valid: fundamental, essential")
+
+
+@dataclass
+class PairResult:
+    matches: np.ndarray  # (M, 2) putative index pairs
+    scores: np.ndarray  # (M,)
+    inliers: np.ndarray | None  # (M,) bool, None when not verified
+    model: np.ndarray | None = None
+
+    @property
+    def n_putative(self) -> int:
+        return len(self.matches)
+
+    @property
+    def n_inliers(self) -> int:
+        return -1 if self.inliers is None else int(self.inliers.sum())
+
+
+def match_pair(kp0, d0, kp1, d1, ratio=None, verify_method=None, ransac_px=RANSAC_PX, K0=None, K1=None) -> PairResult:
+    """Mutual-NN (+ ratio test) and optional RANSAC between two images' features."""
+    from ..features.match import match_mutual_nn
+
+    d0, d1 = np.asarray(d0), np.asarray(d1)
+    if d0.dtype != d1.dtype or d0.shape[1:] != d1.shape[1:]:
+        raise UserError(f"descriptors differ between images ({d0.dtype}{d0.shape[1:]} vs {d1.dtype}{d1.shape[1:]})")
+    m, dist = match_mutual_nn(d0, d1, ratio)
+    binary = d0.dtype == np.uint8
+    sc = similarity(dist, binary, d0.shape[1])
+    inl, model = None, None
+    if verify_method:
+        inl, model = verify(np.asarray(kp0)[m[:, 0]], np.asarray(kp1)[m[:, 1]], verify_method, ransac_px, K0, K1)
+    return PairResult(m, sc, inl, model)
+
+
+def make_pairs(names: list[str], sequential: int | None = None, exhaustive: bool = False) -> list[tuple[str, str]]:
+    """Image pairs from sorted names: each with its next ``sequential`` images, or all pairs."""
+    names = sorted(names)
+    if exhaustive:
+        return list(itertools.combinations(names, 2))
+    if sequential:
+        return [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, min(len(names), i + 1 + sequential))]
+    raise UserError("give --pairs FILE, --sequential K or --exhaustive")
+
+
+def read_pairs(path) -> list[tuple[str, str]]:
+    """hloc pairs file: one ``name0 name1`` per line (blank lines and # comments skipped)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"pairs file not found: {path}")
+    pairs = []
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        parts = s.split()
+        if len(parts) != 2:
+            raise UserError(f"{path}:{i}: expected 'name0 name1', got {s!r}")
+        pairs.append((parts[0], parts[1]))
+    return pairs
+
+
+def read_intrinsics(camera_dir=None, fx=None, fy=None, cx=None, cy=None):
+    """→ function name → 3×3 K (pixels), or None. From a COLMAP model folder (per image, by name)
+    or one pinhole K for all images (``fy`` defaults to ``fx``)."""
+    if camera_dir is not None:
+        import pycolmap
+
+        try:
+            rec = pycolmap.Reconstruction(str(camera_dir))
+        except Exception as e:  # pycolmap raises plain RuntimeError/ValueError on a bad folder
+            raise UserError(f"cannot read COLMAP model {camera_dir}: {str(e).splitlines()[0][:120]}") from None
+        # COLMAP's principal point has the top-left pixel centre at (0.5, 0.5); ours at (0, 0)
+        shift = np.array([[0, 0, -0.5], [0, 0, -0.5], [0, 0, 0]])
+        Ks = {im.name: np.asarray(rec.cameras[im.camera_id].calibration_matrix()) + shift
+              for im in rec.images.values()}
+        if not Ks:
+            raise UserError(f"no images in COLMAP model {camera_dir}")
+
+        def lookup(name):
+            if name not in Ks:
+                raise UserError(f"image {name} is not in the COLMAP model {camera_dir}")
+            return Ks[name]
+        return lookup
+    if fx is not None:
+        if cx is None or cy is None:
+            raise UserError("--fx needs --cx and --cy (pixels)")
+        K = np.array([[fx, 0, cx], [0, fy if fy is not None else fx, cy], [0, 0, 1]], float)
+        return lambda name: K
+    return None
+
+
+@dataclass
+class MatchResult:
+    out: Path
+    written: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: list = field(default_factory=list)
+    stats: dict = field(default_factory=dict)  # pair -> (n_putative, n_inliers)
+
+
+def match_features(features, out, pairs=None, sequential=None, exhaustive=False, ratio=None, verify_method=None,
+                   ransac_px=RANSAC_PX, intrinsics=None, overwrite=False, progress=True, log=None) -> MatchResult:
+    """Match the image pairs of a features file into a matches file (layout in :mod:`.h5files`).
+
+    A pair naming an image missing from the features file is reported through ``log`` and
+    collected in ``result.failed``; the other pairs are still matched.
+    """
+    from tqdm import tqdm
+
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    out = Path(out)
+    h5files.resolve_out(out, overwrite)
+    with h5files.open_h5(features) as ff:
+        feature, version = str(ff.attrs.get("feature", "")), str(ff.attrs.get("version", ""))
+        names = h5files.list_groups(ff)
+    if not feature:
+        raise UserError(f"{features} is not a didymosnet features file (no 'feature' attribute)")
+    plist = read_pairs(pairs) if pairs else make_pairs(names, sequential, exhaustive)
+    if verify_method == "essential" and intrinsics is None:
+        raise UserError("--verify essential needs intrinsics: --camera COLMAP_DIR or --fx --fy --cx --cy")
+    res = MatchResult(out)
+    if out.exists():
+        with h5files.open_h5(out) as f:
+            if str(f.attrs.get("feature", feature)) != feature or str(f.attrs.get("version", version)) != version:
+                if not overwrite:
+                    h5files.check_header(f, out, feature, version, "matches")
+                redo = True
+            else:
+                redo = False
+        if redo:
+            out.unlink()
+    with h5files.open_h5(out, "a") as f:
+        h5files.cleanup(f)
+        h5files.write_header(f, feature, version, features_file=str(features))
+        done = {k for k in _pair_keys(f)}
+    nameset = set(names)
+    cache: dict[str, dict] = {}
+
+    def load(ff, n):
+        if n not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            cache[n] = {k: ff[n][k][()] for k in ("keypoints", "descriptors")}
+        return cache[n]
+
+    with h5files.open_h5(features) as ff:
+        for n0, n1 in tqdm(plist, desc="match", unit="pair", disable=not progress):
+            missing = [n for n in (n0, n1) if n not in nameset]
+            if missing:
+                msg = f"pair {n0} {n1}: {', '.join(missing)} not in {features}"
+                res.failed.append(((n0, n1), msg))
+                log(f"didymosnet match: skipped {msg}")
+                continue
+            key = h5files.pair_key(n0, n1)
+            if key in done and not overwrite:
+                res.skipped.append((n0, n1))
+                continue
+            a, b = load(ff, n0), load(ff, n1)
+            K0 = K1 = None
+            if verify_method == "essential":
+                K0, K1 = intrinsics(n0), intrinsics(n1)
+            r = match_pair(a["keypoints"], a["descriptors"], b["keypoints"], b["descriptors"], ratio,
+                           verify_method, ransac_px, K0, K1)
+            keep = r.matches if r.inliers is None else r.matches[r.inliers]
+            ksc = r.scores if r.inliers is None else r.scores[r.inliers]
+            m0 = np.full(len(a["keypoints"]), -1, np.int32)
+            s0 = np.zeros(len(a["keypoints"]), np.float32)
+            m0[keep[:, 0]] = keep[:, 1]
+            s0[keep[:, 0]] = ksc
+            with h5files.open_h5(out, "a") as f:
+                h5files.write_matches(f, n0, n1, m0, s0, {"n_putative": r.n_putative, "n_inliers": r.n_inliers,
+                                                          "verify": verify_method or "none",
+                                                          "ransac_px": float(ransac_px)})
+            res.written.append((n0, n1))
+            res.stats[(n0, n1)] = (r.n_putative, r.n_inliers)
+    return res
+
+
+def _pair_keys(f):
+    import h5py
+
+    keys = []
+    f.visititems(lambda n, o: keys.append(n) if isinstance(o, h5py.Group) and "matches0" in o
+                 and not n.startswith(h5files.TMP) else None)
+    return keys
+
+
+@dataclass
+class ImagePairResult:
+    feature: str
+    img0: np.ndarray
+    img1: np.ndarray
+    kp0: np.ndarray
+    kp1: np.ndarray
+    pair: PairResult
+    ms_extract: float  # mean wall ms per image
+
+
+def match_image_pair(path0, path1, feature="sift", n_features=2000, weights=None, ratio=None,
+                     ransac_px=RANSAC_PX, mask=None, extractor=None, allow_random=False) -> ImagePairResult:
+    """Extract, match and F-RANSAC-verify two image files."""
+    import time
+
+    from ..features.io import read_gray
+    from .extract import extract_image, make_extractor
+    from .images import load_mask
+
+    ext = extractor or make_extractor(feature, n_features, weights, allow_random=allow_random)
+    imgs = [read_gray(path0), read_gray(path1)]
+    t = time.perf_counter()
+    fs = [extract_image(ext, im, load_mask(mask, im.shape)) for im in imgs]
+    ms = (time.perf_counter() - t) * 500.0
+    r = match_pair(fs[0]["keypoints"], fs[0]["descriptors"], fs[1]["keypoints"], fs[1]["descriptors"], ratio,
+                   "fundamental", ransac_px)
+    return ImagePairResult(feature, imgs[0], imgs[1], fs[0]["keypoints"], fs[1]["keypoints"], r, ms)

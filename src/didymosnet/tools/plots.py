@@ -1,0 +1,133 @@
+"""Figures: matches side by side, tracks over frames (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+GOOD, BAD, NEUTRAL = "#2ecc40", "#ff4136", "#ffdc00"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_lines=400, gap=10):
+    """Two images side by side on ``ax`` with match lines.
+
+    ``correct``: (M,) bool → green (True) / red (False); None → all yellow. Keypoints in
+    OpenCV pixels (top-left pixel centre (0, 0)); imshow's default extent puts pixel centres
+    at integers, so no shift is needed.
+    """
+    h = max(img0.shape[0], img1.shape[0])
+    w0 = img0.shape[1]
+    canvas = np.zeros((h, w0 + gap + img1.shape[1]), np.uint8)
+    canvas[:img0.shape[0], :w0] = img0
+    canvas[:img1.shape[0], w0 + gap:] = img1
+    ax.imshow(canvas, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+    ax.set_axis_off()
+    m = np.asarray(matches).reshape(-1, 2)
+    if len(m):
+        rng = np.random.default_rng(0)
+        sel = np.arange(len(m)) if len(m) <= max_lines else np.sort(rng.choice(len(m), max_lines, replace=False))
+        # draw wrong matches last so they are visible
+        col = np.array([NEUTRAL] * len(m), object) if correct is None else np.where(correct, GOOD, BAD)
+        order = sel if correct is None else sel[np.argsort(np.asarray(correct)[sel], kind="stable")[::-1]]
+        p0, p1 = np.asarray(kp0)[m[order, 0]], np.asarray(kp1)[m[order, 1]]
+        for a, b, c in zip(p0, p1, col[order]):
+            ax.plot([a[0], b[0] + w0 + gap], [a[1], b[1]], "-", color=c, lw=0.6, alpha=0.8)
+        ax.scatter(p0[:, 0], p0[:, 1], s=2, c=list(col[order]))
+        ax.scatter(p1[:, 0] + w0 + gap, p1[:, 1], s=2, c=list(col[order]))
+    ax.set_xlim(-0.5, canvas.shape[1] - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def plot_matches(path, img0, img1, kp0, kp1, matches, correct=None, title="", legend="inlier / outlier (RANSAC)"):
+    """One side-by-side match figure → ``path`` (PNG)."""
+    plt = _plt()
+    h = max(img0.shape[0], img1.shape[0])
+    w = img0.shape[1] + img1.shape[1]
+    fig, ax = plt.subplots(figsize=(10, 10 * h / w + 0.6), dpi=110)
+    draw_matches(ax, img0, img1, kp0, kp1, matches, correct, title)
+    if correct is not None:
+        ax.text(0.0, -0.01, f"green/red: {legend}", transform=ax.transAxes, fontsize=8, va="top")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_match_grid(path, rows, suptitle=""):
+    """Several match panels stacked: rows = [(img0, img1, kp0, kp1, matches, correct, title), ...]."""
+    plt = _plt()
+    img0, img1 = rows[0][0], rows[0][1]
+    aspect = max(img0.shape[0], img1.shape[0]) / (img0.shape[1] + img1.shape[1])
+    fig, axes = plt.subplots(len(rows), 1, figsize=(10, len(rows) * (10 * aspect + 0.4) + 0.5), dpi=100, squeeze=False)
+    for ax, r in zip(axes[:, 0], rows):
+        draw_matches(ax, *r)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=None, title="", max_tracks=250):
+    """Tracks drawn over ``n_panels`` frames spread over the sequence, plus a track-length histogram.
+
+    Each panel shows, for tracks alive in that frame and at least ``min_length`` long, the
+    trail of their last ``tail`` positions (colour = track id) ending at a dot; at most
+    ``max_tracks`` per panel (a fixed random subset) so the trails stay readable. The mask
+    outline (excluded region) is drawn in cyan.
+    """
+    plt = _plt()
+    nf = len(frames)
+    idx = np.unique(np.linspace(min(nf - 1, tail), nf - 1, n_panels).round().astype(int))
+    lens = tracks.lengths()
+    tid_all, fr_all, xy_all = tracks.observations(min_length)
+    cmap = plt.get_cmap("hsv")
+    rng = np.random.default_rng(0)
+    fig, axes = plt.subplots(1, len(idx) + 1, figsize=(4.2 * (len(idx) + 1), 4.6), dpi=100,
+                             gridspec_kw={"width_ratios": [1] * len(idx) + [0.9]})
+    for ax, f in zip(axes[:-1], idx):
+        ax.imshow(frames[f], cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+        if mask is not None:
+            ax.contour(mask == 0, levels=[0.5], colors="cyan", linewidths=0.6)
+        alive = np.unique(tracks.track_ids[f][lens[tracks.track_ids[f]] >= min_length])
+        shown = alive if len(alive) <= max_tracks else rng.choice(alive, max_tracks, replace=False)
+        sel = (fr_all <= f) & (fr_all > f - tail) & np.isin(tid_all, shown)
+        t, xy = tid_all[sel], xy_all[sel]
+        if len(t):
+            starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
+            ends = np.r_[starts[1:], len(t)]
+            for s, e in zip(starts, ends):
+                c = cmap((t[s] * 0.618) % 1.0)
+                ax.plot(xy[s:e, 0], xy[s:e, 1], "-", color=c, lw=0.8)
+                ax.plot(xy[e - 1, 0], xy[e - 1, 1], ".", color=c, ms=2)
+        ax.set_title(f"{tracks.frame_names[f]}: {len(alive)} tracks ≥ {min_length} frames"
+                     + (f" ({len(shown)} drawn)" if len(shown) < len(alive) else ""), fontsize=9)
+        ax.set_axis_off()
+    ax = axes[-1]
+    long = lens[lens >= 2]
+    if len(long):
+        ax.hist(long, bins=np.arange(2, long.max() + 2) - 0.5, color="#4477aa")
+    ax.set_xlabel("track length (frames)")
+    ax.set_ylabel("tracks")
+    ax.set_yscale("log")
+    ax.set_title(f"{len(long)} tracks ≥ 2 frames: mean {long.mean() if len(long) else 0:.1f}, "
+                 f"max {long.max() if len(long) else 0}", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
