@@ -54,6 +54,14 @@ def test_landmarks_reproject(bennu_scene):
     assert res["max_px"] <= 0.01, res
 
 
+def test_pycolmap_agrees_on_projection(bennu_scene):
+    """Independent check of frames and the +0.5 pixel shift: pycolmap's own projection of our landmarks."""
+    pycolmap = pytest.importorskip("pycolmap")
+    rec = pycolmap.Reconstruction(str(bennu_scene))
+    rec.update_point_3d_errors()
+    assert rec.num_points3D() == 500 and rec.compute_mean_reprojection_error() < 1e-6
+
+
 def test_determinism_and_workers(tmp_path):
     conf = RenderConf(size=64, points_per_image=20)
     render_scene("itokawa", tmp_path / "a", 3, seed=7, conf=conf, workers=2, progress=False)
