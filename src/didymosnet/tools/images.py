@@ -76,11 +76,22 @@ def _n_frames(path: Path) -> int:
         return 1  # let the reader raise its one-line error later
 
 
+def quiet_opencv() -> None:
+    """Silence OpenCV's own stderr logging (a corrupt PNG is reported once, as our UserError)."""
+    import cv2
+
+    try:
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    except AttributeError:  # pragma: no cover - very old OpenCV
+        pass
+
+
 def collect_images(inputs) -> tuple[list[ImageItem], Path]:
     """Expand inputs (folder, glob, .txt list, files, GIF/video) → (items, root).
 
     Animated GIF/TIFF and videos expand into one item per frame.
     """
+    quiet_opencv()
     if isinstance(inputs, (str, Path)):
         inputs = [inputs]
     paths: list[Path] = []
