@@ -97,6 +97,8 @@ def track_sequence(inputs, extractor, mask=None, ratio=None, ransac_px=RANSAC_PX
 
     if frames is None:
         items, _ = collect_images(inputs)
+        if len(items) < 2:
+            raise UserError(f"need at least 2 frames to track, got {len(items)}")
         names = [it.name for it in items]
         frames = [it.load() for it in tqdm(items, desc="read", unit="frame", disable=not progress)]
     else:
