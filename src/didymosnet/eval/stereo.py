@@ -421,8 +421,9 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
                         r = score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)
                         r.update(pair=(sd.name(a), sd.name(b)), perspective=ang, overlap=ov)
                         per.append(r)
-                        if plots_dir is not None and n == max(n_features) and (a, b) == pairs[0][:2]:
-                            plot_data.setdefault(sd.key, []).append((feat, ext.binary, kpa, kpb, r, a, b))
+                        if plots_dir is not None and n == max(n_features):
+                            plot_data.setdefault(sd.key, {}).setdefault(feat, []).append(
+                                (feat, ext.binary, kpa, kpb, r, a, b))
                 s = summarize(per)
                 rec = {"scene": sd.key, "scene_dir": str(sp), "n_images": len(sd.ids), "feature": feat,
                        "n_features": n, "available": True, "binary": bool(ext.binary), **s,
@@ -432,8 +433,12 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
                     f"AUC {_f(s['auc5'])}/{_f(s['auc10'])}/{_f(s['auc20'])}")
                 results.append(rec)
         if plots_dir is not None and sd.key in plot_data:
+            # the shown pair: most ground-truth matches summed over the features (most covisible)
+            per_feat = plot_data.pop(sd.key)
+            k = int(np.argmax(np.sum([[d[4]["gt"] for d in v] for v in per_feat.values()], 0)))
+            chosen = [v[k] for v in per_feat.values()]
             for binary in (False, True):
-                rows = [d for d in plot_data[sd.key] if d[1] == binary]
+                rows = [d for d in chosen if d[1] == binary]
                 if rows:
                     out = Path(plots_dir) / f"stereo_{sd.key}_{'binary' if binary else 'float'}.png"
                     plot_matches(sd, rows, out)

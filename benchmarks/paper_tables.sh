@@ -1,0 +1,92 @@
+#!/usr/bin/env bash
+# Reproduce the paper's Table 1 (patch matching, FPR95) and Table 2 (AstroVision stereo
+# benchmark) on the bundled bodies, plus Figures 3-4 style qualitative figures.
+#
+#   benchmarks/paper_tables.sh [--weights-dir DIR] [--label TEXT]
+#
+# Writes docs/results/patch_table.{md,json}, docs/results/stereo_table.{md,json} and
+# docs/figures/stereo_<scene>_{float,binary}.png (feature cache under $CACHE).
+#
+# --weights-dir  directory with <model>.pt for hynet, didymosnet, didymosnet_pm, didymosnet_pmp
+#                (default: the shipped src/didymosnet/weights/); models without a file there
+#                are reported as unavailable, never scored with random weights.
+# --label        text put above both tables (e.g. "PRELIMINARY: didymosnet = epoch-3 Bennu run").
+#
+# Environment overrides (defaults in brackets):
+#   DATA        [/work/data/didymosnet]  root of chunks/ and scenes/
+#   PATCH_FILES [$DATA/chunks/{bennu,eros,itokawa,67p,phobos}_c00_sift.h5]
+#   SCENES      [$DATA/scenes/<body>/c01 where complete (held out from the c00 patch files), else c00]
+#   MODELS      [sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp]           (Table 1 rows)
+#   FEATURES    [sift,superpoint,dog+hynet,dog+didymosnet,orb,fast+didymosnet_pm,fast+didymosnet_pmp]
+#   N_PAIRS     [50000]  matching (and as many non-matching) patch pairs per file
+#   MAX_PAIRS   [30]     image pairs per scene
+#   SUPERPOINT_WEIGHTS   SuperPoint weights file (without: SuperPoint is n/a)
+#   CACHE       [/tmp/didymosnet_eval_cache]  stereo feature cache
+#   PYTHON      [python on PATH, else /work/venv/bin/python]
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+WEIGHTS_DIR="$ROOT/src/didymosnet/weights"
+LABEL=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --weights-dir) WEIGHTS_DIR="$2"; shift 2 ;;
+    --label) LABEL="$2"; shift 2 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    *) echo "paper_tables.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+
+DATA="${DATA:-/work/data/didymosnet}"
+PY="${PYTHON:-$(command -v python || echo /work/venv/bin/python)}"
+[[ -x /work/venv/bin/python && -z "${PYTHON:-}" ]] && PY=/work/venv/bin/python
+BODIES="bennu eros itokawa 67p phobos"
+if [[ -z "${PATCH_FILES:-}" ]]; then
+  PATCH_FILES=""
+  for b in $BODIES; do f="$DATA/chunks/${b}_c00_sift.h5"; [[ -f "$f" ]] && PATCH_FILES+=" $f"; done
+fi
+if [[ -z "${SCENES:-}" ]]; then
+  SCENES=""
+  for b in $BODIES; do
+    s="$DATA/scenes/$b/c01"
+    n_img=$(ls "$s/images" 2>/dev/null | wc -l); n_dep=$(ls "$s/depth" 2>/dev/null | wc -l)
+    if [[ "$n_img" -lt 60 || "$n_dep" -lt "$n_img" ]]; then s="$DATA/scenes/$b/c00"; fi
+    [[ -d "$s" ]] && SCENES+=" $s"
+  done
+fi
+MODELS="${MODELS:-sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp}"
+FEATURES="${FEATURES:-sift,superpoint,dog+hynet,dog+didymosnet,orb,fast+didymosnet_pm,fast+didymosnet_pmp}"
+N_PAIRS="${N_PAIRS:-50000}"
+MAX_PAIRS="${MAX_PAIRS:-30}"
+CACHE="${CACHE:-/tmp/didymosnet_eval_cache}"
+RES="$ROOT/docs/results"; FIG="$ROOT/docs/figures"
+mkdir -p "$RES" "$FIG" "$CACHE"
+SP=(); [[ -n "${SUPERPOINT_WEIGHTS:-}" ]] && SP=(--superpoint-weights "$SUPERPOINT_WEIGHTS")
+
+echo "weights dir: $WEIGHTS_DIR" >&2
+# shellcheck disable=SC2086
+"$PY" -m didymosnet eval patches $PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
+  --n-pairs "$N_PAIRS" --json "$RES/patch_table.json" --table "$RES/patch_table.md"
+# shellcheck disable=SC2086
+"$PY" -m didymosnet eval stereo $SCENES --features "$FEATURES" --n-features 500,1000 \
+  --weights-dir "$WEIGHTS_DIR" --max-pairs "$MAX_PAIRS" "${SP[@]}" --cache "$CACHE" \
+  --json "$RES/stereo_table.json" --table "$RES/stereo_table.md" --plots "$FIG"
+
+# provenance header: label, weights used (checksums), command, date
+"$PY" - "$RES" "$WEIGHTS_DIR" "$LABEL" <<'EOF'
+import hashlib, json, sys, datetime
+from pathlib import Path
+res, wdir, label = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
+lines = []
+for p in sorted(wdir.glob("*.pt")):
+    lines.append(f"- `{p.name}`: sha256 {hashlib.sha256(p.read_bytes()).hexdigest()[:16]}")
+head = (f"**{label}**\n\n" if label else "") + f"Weights dir `{wdir}`:\n" + ("\n".join(lines) or "- (none)") + \
+       f"\n\nGenerated {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC by benchmarks/paper_tables.sh.\n\n"
+for name in ("patch_table", "stereo_table"):
+    md = res / f"{name}.md"
+    md.write_text(head + md.read_text())
+    js = res / f"{name}.json"
+    d = json.loads(js.read_text()); d["label"] = label; d["weights_dir"] = str(wdir)
+    js.write_text(json.dumps(d, indent=1) + "\n")
+EOF
+ls -la "$RES" "$FIG"/stereo_*.png >&2

@@ -1,0 +1,115 @@
+"""Stereo benchmark on a small rendered scene (bennu, 4 images, 256 px, rendered once per module)."""
+
+import json
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from didymosnet.errors import UserError
+from didymosnet.eval import stereo as es
+from didymosnet.scenes.render import RenderConf, render_scene
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval") / "bennu4"
+    render_scene("bennu", out, 4, seed=0, conf=RenderConf(size=256), workers=2, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sift_run(scene, tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval_out")
+    res = es.evaluate_stereo([scene], ["sift", "superpoint"], (500,), out_dir=out, plots_dir=out / "plots")
+    return out, res
+
+
+def _chance_precision(scene, out, n_pairs):
+    """Precision of random one-to-one matches between the same keypoints (the chance level)."""
+    sd = es.SceneData(scene)
+    pairs = es.sample_pairs(sd, es.StereoConf())[:n_pairs]
+    rng = np.random.default_rng(0)
+    vals = []
+    from didymosnet.patches.correspond import image_keypoints, match_pair
+
+    with h5py.File(out / "cache" / sd.key / "sift-n500.h5", "r") as f:
+        for a, b, _, _ in pairs:
+            kpa, _ = es.read_features(f, sd.name(a))
+            kpb, _ = es.read_features(f, sd.name(b))
+            gt = match_pair(image_keypoints(kpa, sd.view(a)), image_keypoints(kpb, sd.view(b)), sd.view(a),
+                            sd.view(b), scale_tol=np.inf)
+            k = min(len(kpa), len(kpb))
+            m = np.stack([rng.permutation(len(kpa))[:k], rng.permutation(len(kpb))[:k]], 1)
+            vals.append(es.match_metrics(m, gt.ia, gt.ib, len(kpa))["precision"])
+    return 100 * float(np.mean(vals))
+
+
+def test_sift_precision_clearly_above_chance(scene, sift_run):
+    out, res = sift_run
+    (r,) = [x for x in res["results"] if x["feature"] == "sift"]
+    assert r["available"] and r["n_pairs"] >= 2
+    chance = _chance_precision(scene, out, r["n_pairs"])
+    assert r["precision"] > max(1.0, 10 * chance), (r, chance)
+    assert 0 < r["recall"] <= 100 and 0 < r["accuracy"] <= 100
+    assert 0 < r["matches"] <= 500
+    for k in ("auc5", "auc10", "auc20"):
+        assert 0 <= r[k] <= 100
+    assert r["auc5"] <= r["auc10"] <= r["auc20"]
+
+
+def test_superpoint_without_weights_is_unavailable(sift_run):
+    _, res = sift_run
+    (r,) = [x for x in res["results"] if x["feature"] == "superpoint"]
+    assert r["available"] is False and r["precision"] is None and r["auc5"] is None
+    md = es.format_table(res)
+    assert "| superpoint | n/a" in md and "| sift |" in md.replace("bennu4 | ", "")
+
+
+def test_plot_written(sift_run):
+    out, _ = sift_run
+    (png,) = (out / "plots").glob("stereo_*_float.png")
+    assert png.stat().st_size > 10_000
+
+
+def test_feature_cache_reused_and_invalidated(scene, tmp_path):
+    from didymosnet.features.extractors import get_extractor
+
+    sd = es.SceneData(scene)
+    ids = sd.ids[:2]
+    p = es.export_features(sd, ids, get_extractor("sift", n_features=100), 100, tmp_path)
+    with h5py.File(p, "r") as f:
+        h0, n0 = f.attrs["config_hash"], len(f[sd.name(ids[0])]["keypoints"])
+    assert n0 <= 100
+    with h5py.File(p, "a") as f:  # mark the file: reused as long as the config is unchanged
+        f[sd.name(ids[0])].attrs["marker"] = 1
+    es.export_features(sd, ids, get_extractor("sift", n_features=100), 100, tmp_path)
+    with h5py.File(p, "r") as f:
+        assert f[sd.name(ids[0])].attrs.get("marker") == 1
+    es.export_features(sd, ids, get_extractor("sift", n_features=100, contrast_threshold=0.02), 100, tmp_path)
+    with h5py.File(p, "r") as f:
+        assert f.attrs["config_hash"] != h0 and "marker" not in f[sd.name(ids[0])].attrs
+
+
+def test_scene_without_depth_points_to_render_depth_only(scene, tmp_path):
+    bare = tmp_path / "nodepth"
+    shutil.copytree(scene, bare)
+    shutil.rmtree(bare / "depth")
+    with pytest.raises(UserError, match="--depth-only"):
+        es.evaluate_stereo([bare], ["sift"], (100,), out_dir=tmp_path / "o")
+
+
+def test_cli_writes_json_and_table(scene, tmp_path):
+    from didymosnet.cli import main
+
+    out = tmp_path / "r" / "stereo.json"
+    rc = main(["eval", "stereo", str(scene), "--features", "orb", "--n-features", "200,300", "--max-pairs", "2",
+               "--json", str(out)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert [(r["feature"], r["n_features"]) for r in res["results"]] == [("orb", 200), ("orb", 300)]
+    assert res["config"]["max_pairs"] == 2 and res["results"][0]["n_pairs"] <= 2
+    assert {"scene", "matches", "precision", "recall", "accuracy", "auc5", "auc10", "auc20"} <= set(res["results"][0])
+    md = out.with_suffix(".md").read_text()
+    assert "Binary descriptors" in md and "| orb |" in md.replace(f"{es.SceneData(scene).key} | 2 | ", "")
