@@ -64,7 +64,7 @@ def test_superpoint_without_weights_is_unavailable(sift_run):
     (r,) = [x for x in res["results"] if x["feature"] == "superpoint"]
     assert r["available"] is False and r["precision"] is None and r["auc5"] is None
     md = es.format_table(res)
-    assert "| superpoint | n/a" in md and "| sift |" in md.replace("bennu4 | ", "")
+    assert "| superpoint | n/a" in md and "| sift |" in md
 
 
 def test_plot_written(sift_run):
@@ -112,4 +112,4 @@ def test_cli_writes_json_and_table(scene, tmp_path):
     assert res["config"]["max_pairs"] == 2 and res["results"][0]["n_pairs"] <= 2
     assert {"scene", "matches", "precision", "recall", "accuracy", "auc5", "auc10", "auc20"} <= set(res["results"][0])
     md = out.with_suffix(".md").read_text()
-    assert "Binary descriptors" in md and "| orb |" in md.replace(f"{es.SceneData(scene).key} | 2 | ", "")
+    assert "Binary descriptors" in md and "| orb |" in md

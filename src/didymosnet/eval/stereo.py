@@ -143,6 +143,8 @@ def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999)
         return None
     if E is None or E.size == 0 or E.shape[0] % 3:
         return None
+    if inl is None:
+        inl = np.ones((len(na), 1), np.uint8)
     best = None
     for Ei in np.split(E, E.shape[0] // 3):
         try:
@@ -337,8 +339,8 @@ def summarize(per_pair: list[dict]) -> dict:
             "gt_matches": float(np.mean([p["gt"] for p in per_pair])) if per_pair else None}
 
 
-def _unavailable(scene, feature, n, reason) -> dict:
-    return {"scene": scene, "feature": feature, "n_features": n, "available": False, "reason": reason,
+def _unavailable(scene, feature, n, reason, n_images=None) -> dict:
+    return {"scene": scene, "n_images": n_images, "feature": feature, "n_features": n, "available": False, "reason": reason,
             "n_pairs": 0, "matches": None, "precision": None, "recall": None, "accuracy": None,
             "auc5": None, "auc10": None, "auc20": None}
 
@@ -376,10 +378,12 @@ def make_extractor(feature: str, n: int, weights_dir=None, superpoint_weights=No
     conf = feature_conf(feature, weights_dir, superpoint_weights)
     if "weights" in conf and conf["weights"] is not None and not Path(conf["weights"]).is_file():
         return None, f"weights not found: {conf['weights']}"
+    if feature == "superpoint" and not superpoint_weights:
+        return None, "no SuperPoint weights given (--superpoint-weights)"
     try:
         return get_extractor(feature, n_features=n, **conf), None
     except UserError as e:
-        if feature == "superpoint" or "weights" in str(e):
+        if "weights" not in conf and "no pretrained weights" in str(e):  # shipped weights missing
             return None, str(e)
         raise
 
@@ -406,7 +410,7 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
                 ext, why = make_extractor(feat, n, weights_dir, superpoint_weights)
                 if ext is None:
                     log(f"{sd.key} {feat} n={n}: unavailable ({why})")
-                    results.append(_unavailable(sd.key, feat, n, why))
+                    results.append(_unavailable(sd.key, feat, n, why, len(sd.ids)))
                     continue
                 if getattr(ext, "weights", None) is not None:
                     weights_used[feat] = {"path": str(ext.weights), "version": ext.version}
@@ -473,14 +477,16 @@ def format_table(res: dict) -> str:
         return bool(binary.get(f)) if binary.get(f) is not None else (f == "orb" or f.startswith("fast+"))
 
     npair = {s: max((r["n_pairs"] for r in rows if r["scene"] == s), default=0) for s in scenes}
-    lines = [f"Values for {lo} ({hi}) features; P, R, A and AUC in percent; mean over image pairs.", "",
-             "| Dataset | # Pairs | Feature | # Matches | P | R | A | AUC@5° | AUC@10° | AUC@20° |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    nimg = {s: next((r.get("n_images") for r in rows if r["scene"] == s and r.get("n_images")), "") for s in scenes}
+    what = f"{lo} ({hi}) features" if hi != lo else f"{lo} features"
+    lines = [f"Values for {what}; P, R, A and AUC in percent; mean over image pairs.", "",
+             "| Dataset | # Images | # Pairs | Feature | # Matches | P | R | A | AUC@5° | AUC@10° | AUC@20° |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for title, flag in (("Full-precision descriptors", False), ("Binary descriptors", True)):
         fs = [f for f in feats if is_bin(f) == flag]
         if not fs:
             continue
-        lines.append(f"| **{title}** | | | | | | | | | |")
+        lines.append(f"| **{title}** |" + " |" * 10)
         for s in scenes:
             for k, f in enumerate(fs):
                 a, b = by.get((s, f, lo)), by.get((s, f, hi))
@@ -495,7 +501,8 @@ def format_table(res: dict) -> str:
                             c += f" ({_f(b[key], nd)})"
                         cells.append(c)
                 first = k == 0
-                lines.append(f"| {s if first else ''} | {npair[s] if first else ''} | {f} | " + " | ".join(cells) + " |")
+                lines.append(f"| {s if first else ''} | {nimg[s] if first else ''} | {npair[s] if first else ''} | {f} | "
+                             + " | ".join(cells) + " |")
     un = sorted({r["feature"] for r in rows if not r.get("available", True)})
     if un:
         lines += ["", "n/a: unavailable (no weights): " + ", ".join(un) + "."]
