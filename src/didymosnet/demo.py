@@ -54,9 +54,33 @@ def _candidates(weights=None, random_weights=False):
     return todo, notes
 
 
+RENDER = {"body": "bennu", "n_images": 2, "size": 256, "seed": 1}  # rendered pair with ground truth
+
+
+def _rendered_pair(out: Path, progress: bool):
+    """Render (or reuse) a 2-image Bennu scene with range maps → (images, views, names)."""
+    import json
+
+    from .eval.stereo import SceneData
+    from .scenes.render import RenderConf, render_scene
+
+    root = out / "bennu_scene"
+    meta = root / "demo_render.json"
+    if not (meta.is_file() and json.loads(meta.read_text()) == RENDER):
+        render_scene(RENDER["body"], root, RENDER["n_images"], seed=RENDER["seed"],
+                     conf=RenderConf(size=RENDER["size"]), overwrite=True, progress=progress)
+        meta.write_text(json.dumps(RENDER))
+    sd = SceneData(root)
+    ids = sd.ids[:2]
+    return [sd.scene.load_image(i) for i in ids], [sd.view(i) for i in ids], [sd.name(i) for i in ids]
+
+
 def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_features=1000, progress=True,
-             log=print) -> dict:
-    """Run the demo; writes ``out/demo_matches.png``, ``out/demo_tracks.png``, ``out/results.json``.
+             render=True, log=print) -> dict:
+    """Run the demo; writes ``out/demo_matches.png``, ``out/demo_tracks.png``, ``out/results.json``
+    and, with ``render`` (not in ``fast`` mode), ``out/demo_matches_gt.png`` for a rendered Bennu
+    pair whose matches are coloured by ground-truth correctness (reprojection through the range
+    map within 3 px).
 
     ``fast``: 3 frames and 500 keypoints (for CI). Returns {"rows": [Row], "notes": [...], "files": [...]}.
     """
@@ -83,9 +107,9 @@ def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_
     names = [p.name for p in paths]
     mask = tag_mask(imgs[0].shape)
     todo, notes = _candidates(weights, random_weights)
-    rows, panels, tracked = [], [], None
+    rows, panels, tracked, exts = [], [], None, {}
     for feat, label, kw in todo:
-        ext = get_extractor(feat, n_features=n_features, **kw)
+        ext = exts[feat] = get_extractor(feat, n_features=n_features, **kw)
         feats, t = [], time.perf_counter()
         for im in tqdm(imgs, desc=feat, unit="img", disable=not progress, leave=False):
             feats.append(extract_image(ext, im, mask))
@@ -106,13 +130,44 @@ def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_
     files = [out / "demo_matches.png", out / "demo_tracks.png", out / "results.json"]
     plot_match_grid(files[0], panels, "OSIRIS-REx SamCam TAG frames (Bennu), mutual NN + F-RANSAC 5 px; "
                                       "red = RANSAC outlier (no ground truth)")
-    _, label, tr = tracked
+    _, tlabel, tr = tracked
     plot_tracks(files[1], tr, imgs, n_panels=min(3, len(imgs) - 1), min_length=2, tail=4, mask=mask,
-                title=f"{label}: tracks over the bundled TAG frames (every 5th GIF frame)")
+                title=f"{tlabel}: tracks over the bundled TAG frames (every 5th GIF frame)")
     stats = track_stats(tr)
-    files[2].write_text(json.dumps({"rows": [r.__dict__ for r in rows], "notes": notes,
-                                    "tracks": {"feature": label, **stats}, "frames": names}, indent=2) + "\n")
-    return {"rows": rows, "notes": notes, "files": files, "tracks": (label, stats)}
+    gt_rows = []
+    if render and not fast:
+        from .tools.groundtruth import match_correct
+
+        gimgs, views, gnames = _rendered_pair(out, progress)
+        gpanels = []
+        for feat, label, _ in todo:
+            ext = exts[feat]
+            fa, fb = (extract_image(ext, im) for im in gimgs)
+            p = match_pair(fa["keypoints"], fa["descriptors"], fb["keypoints"], fb["descriptors"], None, "fundamental")
+            ok = match_correct(fa["keypoints"], fb["keypoints"], p.matches, *views)
+            gt_rows.append({"feature": feat, "label": label, "keypoints": (len(fa["keypoints"]) + len(fb["keypoints"])) / 2,
+                            "putative": p.n_putative, "correct": int(ok.sum()), "inliers": p.n_inliers,
+                            "correct_inliers": int((ok & p.inliers).sum())})
+            gpanels.append((gimgs[0], gimgs[1], fa["keypoints"], fb["keypoints"], p.matches, ok,
+                            f"{label}: {int(ok.sum())} correct (green) / {p.n_putative} putative, "
+                            f"{p.n_inliers} RANSAC inliers"))
+        files.insert(2, out / "demo_matches_gt.png")
+        plot_match_grid(files[2], gpanels, f"Rendered Bennu pair ({RENDER['size']} px, seed {RENDER['seed']}), "
+                                           "mutual NN; green = correct by ground truth (range map, 3 px)")
+    files[-1].write_text(json.dumps({"rows": [r.__dict__ for r in rows], "notes": notes, "rendered_pair": gt_rows,
+                                     "tracks": {"feature": tlabel, **stats}, "frames": names}, indent=2) + "\n")
+    return {"rows": rows, "notes": notes, "files": files, "tracks": (tlabel, stats), "gt_rows": gt_rows}
+
+
+def format_gt_table(rows) -> str:
+    """Plain-text table of the rendered pair (correct = ground truth, 3 px)."""
+    head = f"{'feature':<44} {'putative':>9} {'correct':>8} {'correct %':>9} {'inliers':>8} {'corr. inl.':>10}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        pct = 100.0 * r["correct"] / r["putative"] if r["putative"] else 0.0
+        lines.append(f"{r['label']:<44} {r['putative']:>9d} {r['correct']:>8d} {pct:>9.1f} {r['inliers']:>8d} "
+                     f"{r['correct_inliers']:>10d}")
+    return "\n".join(lines)
 
 
 def format_table(rows) -> str:
