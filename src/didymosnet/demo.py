@@ -161,20 +161,20 @@ def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_
 
 def format_gt_table(rows) -> str:
     """Plain-text table of the rendered pair (correct = ground truth, 3 px)."""
-    head = f"{'feature':<44} {'putative':>9} {'correct':>8} {'correct %':>9} {'inliers':>8} {'corr. inl.':>10}"
+    head = f"{'feature':<48} {'putative':>9} {'correct':>8} {'correct %':>9} {'inliers':>8} {'corr. inl.':>10}"
     lines = [head, "-" * len(head)]
     for r in rows:
         pct = 100.0 * r["correct"] / r["putative"] if r["putative"] else 0.0
-        lines.append(f"{r['label']:<44} {r['putative']:>9d} {r['correct']:>8d} {pct:>9.1f} {r['inliers']:>8d} "
+        lines.append(f"{r['label']:<48} {r['putative']:>9d} {r['correct']:>8d} {pct:>9.1f} {r['inliers']:>8d} "
                      f"{r['correct_inliers']:>10d}")
     return "\n".join(lines)
 
 
 def format_table(rows) -> str:
     """Plain-text comparison table."""
-    head = f"{'feature':<44} {'keypoints':>9} {'putative':>9} {'inliers':>8} {'inlier %':>8} {'ms/img':>8}"
+    head = f"{'feature':<48} {'keypoints':>9} {'putative':>9} {'inliers':>8} {'inlier %':>8} {'ms/img':>8}"
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.label:<44} {r.keypoints:>9.0f} {r.putative:>9.0f} {r.inliers:>8.0f} "
+        lines.append(f"{r.label:<48} {r.keypoints:>9.0f} {r.putative:>9.0f} {r.inliers:>8.0f} "
                      f"{100 * r.inlier_ratio:>8.1f} {r.ms:>8.0f}")
     return "\n".join(lines)
