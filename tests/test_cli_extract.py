@@ -106,6 +106,11 @@ def test_bad_inputs_each_one_line_others_processed(tmp_path, capsys):
     (d / "empty.jpg").write_bytes(b"")
     (d / "broken.fit").write_bytes(b"SIMPLE  =                    T" + b" " * 50 + b"garbage")
     cv2.imwrite(str(d / "tiff16.tif"), (read_gray(tag_frames()[1]).astype(np.uint16) * 257))
+    from astropy.io import fits
+
+    iof = read_gray(tag_frames()[2]).astype(np.float32) * 1e-4  # I/F-like reflectance with NaN holes
+    iof[:20, :20] = np.nan
+    fits.PrimaryHDU(iof).writeto(d / "iof.fit")
     out = tmp_path / "f.h5"
     rc = _cli("extract", d, "--features", "sift", "--n-features", "200", "--out", out, "--quiet")
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
@@ -113,7 +118,8 @@ def test_bad_inputs_each_one_line_others_processed(tmp_path, capsys):
     assert len(err) == 3 and all(e.startswith("didymosnet extract: skipped ") for e in err)
     assert {e.split()[3].rstrip(":") for e in err} == {"corrupt.png", "empty.jpg", "broken.fit"}
     with h5py.File(out) as f:
-        assert sorted(f) == ["black.png", "good.png", "one.png", "tiff16.tif"]
+        assert sorted(f) == ["black.png", "good.png", "iof.fit", "one.png", "tiff16.tif"]
+        assert len(f["iof.fit/keypoints"]) == 200
         for n in ("black.png", "one.png"):  # zero keypoints → empty arrays with the right shapes
             assert f[n]["keypoints"].shape == (0, 2) and f[n]["descriptors"].shape == (0, 128)
         assert list(f["one.png/image_size"][()]) == [1, 1]

@@ -79,3 +79,18 @@ def test_track_needs_two_frames(tmp_path, capsys):
     assert _cli("track", tag_frames()[0], "--features", "sift", "--out", tmp_path / "t.h5") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "at least 2 frames" in err[0]
+
+
+def test_track_folder_with_corrupt_frame(tmp_path, capsys):
+    import shutil
+
+    d = tmp_path / "seq"
+    d.mkdir()
+    for i, p in enumerate(tag_frames()[:3]):
+        shutil.copy(p, d / f"f{i}.png")
+    (d / "f1b.png").write_bytes(b"garbage")
+    out = tmp_path / "t.h5"
+    rc = _cli("track", d, "--features", "sift", "--n-features", "300", "--mask", "none", "--out", out, "--quiet")
+    err = [e for e in capsys.readouterr().err.splitlines() if e.strip()]
+    assert rc == 1 and len(err) == 1 and "skipped f1b.png" in err[0]
+    assert read_tracks(out).frame_names == ["f0.png", "f1.png", "f2.png"]

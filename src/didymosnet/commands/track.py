@@ -12,7 +12,8 @@ RANSAC inliers and chain them into tracks with persistent ids. Prints track-leng
 (tracks seen in >= 2 frames: count, mean / median / max length in frames) and writes them with all
 keypoints and track ids to --out (layout: docs/cli.md). --mask excludes part of the view (nonzero =
 use): 'tag' is the built-in mask of the OSIRIS-REx TAGSAM arm (lower left of the SamCam TAG frames),
-used by default for the bundled TAG data; --mask none disables it."""
+used by default for the bundled TAG data; --mask none disables it. An unreadable frame is reported in
+one line and left out (exit 1); the others are tracked."""
 EPILOG = """\
 example (the TAG descent, 42 frames):
   didymosnet track /work/shared/data/orex_samcam_tag_sequence/ocams_tag.gif --features sift \\
@@ -39,7 +40,9 @@ def run(args) -> int:
 
     mask = args.mask if args.mask is not None else default_mask_for(args.inputs)
     ext = make_extractor(args.features, args.n_features, args.weights)
-    tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet)
+    skipped = []
+    tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet,
+                                skipped=skipped)
     write_tracks(tr, args.out)
     s = track_stats(tr)
     print(f"{args.features}: {s['n_frames']} frames, {s['mean_keypoints']:.0f} keypoints/frame, "
@@ -53,4 +56,4 @@ def run(args) -> int:
         plot_tracks(out, tr, frames, mask=load_mask(mask, frames[0].shape) if mask else None,
                     title=f"{args.features} tracks, {s['n_frames']} frames")
         print(f"plot: {out}")
-    return 0
+    return 1 if skipped else 0

@@ -85,22 +85,33 @@ def default_mask_for(inputs) -> str | None:
 
 
 def track_sequence(inputs, extractor, mask=None, ratio=None, ransac_px=RANSAC_PX, progress=True,
-                   frames: list[np.ndarray] | None = None) -> tuple[Tracks, list[np.ndarray]]:
+                   frames: list[np.ndarray] | None = None, skipped: list | None = None
+                   ) -> tuple[Tracks, list[np.ndarray]]:
     """Track features through a sequence → (Tracks, frames as uint8 images).
 
     ``inputs``: a folder, glob, list, GIF or video (frames in name order); or pass ``frames``.
-    ``mask``: None, "tag" or a mask image file (nonzero = use).
+    ``mask``: None, "tag" or a mask image file (nonzero = use). Unreadable frames are reported on
+    stderr, appended to ``skipped`` as (name, reason) and left out.
     """
+    skipped = skipped if skipped is not None else []
     from tqdm import tqdm
 
     from .extract import extract_image
 
     if frames is None:
+        import sys
+
         items, _ = collect_images(inputs)
         if len(items) < 2:
             raise UserError(f"need at least 2 frames to track, got {len(items)}")
-        names = [it.name for it in items]
-        frames = [it.load() for it in tqdm(items, desc="read", unit="frame", disable=not progress)]
+        names, frames = [], []
+        for it in tqdm(items, desc="read", unit="frame", disable=not progress):
+            try:
+                frames.append(it.load())
+                names.append(it.name)
+            except UserError as e:  # a corrupt frame is skipped (tracks then bridge it), reported once
+                skipped.append((it.name, str(e)))
+                print(f"didymosnet track: skipped {it.name}: {e}", file=sys.stderr)
     else:
         names = [f"{i:04d}" for i in range(len(frames))]
     if len(frames) < 2:
