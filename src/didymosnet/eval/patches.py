@@ -139,6 +139,17 @@ def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str 
                       train_body or _body_from_meta(meta), bool(spec.binary_descriptor), mflops)
 
 
+def _model_info(name: str) -> dict:
+    """``binary`` and ``mflops`` of a zoo model (no weights needed); {} for an unknown name."""
+    try:
+        from ..complexity import count
+        from ..models import build_model, get_spec
+
+        return {"binary": bool(get_spec(name).binary_descriptor), "mflops": float(count(build_model(name)).mflops)}
+    except UserError:
+        return {}
+
+
 def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0,
                      max_perspective: float | None = None) -> dict:
     """FPR95 (percent) of ``model`` on one :class:`PatchDataset` (module docstring)."""
@@ -178,7 +189,7 @@ def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_bod
         except UserError as e:
             if weights or m == "sift":
                 raise
-            unavailable.append({"model": m, "available": False, "reason": str(e)})
+            unavailable.append({"model": m, "available": False, "reason": str(e), **_model_info(m)})
     results, skipped = [], []
     for path in datasets:
         with PatchDataset(path) as ds:
@@ -223,10 +234,11 @@ def format_table(res: dict, title: str | None = None) -> str:
     for b in bodies:
         trains = sorted({r["train_body"] or "" for r in rows if r["body"] == b and r["model"] != "sift"})
         cols += [(b, t) for t in trains] or [(b, "")]
-    models = sorted({r["model"] for r in rows},
+    models = sorted({r["model"] for r in rows} | {u["model"] for u in res.get("unavailable", [])},
                     key=lambda m: (FLOAT_MODELS.index(m) if m in FLOAT_MODELS else len(FLOAT_MODELS), m))
-    binary = {r["model"]: r["binary"] for r in rows}
-    mflops = {r["model"]: r["mflops"] for r in rows}
+    unavailable = {u["model"]: {**_model_info(u["model"]), **u} for u in res.get("unavailable", [])}
+    binary = {r["model"]: r["binary"] for r in rows} | {m: u.get("binary", False) for m, u in unavailable.items()}
+    mflops = {r["model"]: r["mflops"] for r in rows} | {m: u.get("mflops") for m, u in unavailable.items()}
     head = "| Model | " + " | ".join(f"{b}" + (f" (train {t})" if t else "") for b, t in cols) + " | MFLOPs |"
     lines = ([f"**{title}**", ""] if title else []) + [
         "FPR95 (%) per test body; the training body in parentheses. Lower is better.", "",
@@ -239,13 +251,14 @@ def format_table(res: dict, title: str | None = None) -> str:
         for m in ms:
             cells = []
             for b, t in cols:
+                if m in unavailable:
+                    cells.append("n/a")
+                    continue
                 hit = [r for r in rows if r["model"] == m and r["body"] == b
                        and (m == "sift" or (r["train_body"] or "") == t)]
                 cells.append(f"{hit[0]['fpr95']:.2f}" if hit else "—")
             mf = mflops[m]
             lines.append(f"| {m} | " + " | ".join(cells) + f" | {'—' if mf is None else f'{mf:.2f}'} |")
-    for u in res.get("unavailable", []):
-        lines.append(f"| {u['model']} | " + " | ".join("n/a" for _ in cols) + " | — |")
     if res.get("unavailable"):
         lines += ["", "n/a: no weights available for " + ", ".join(u["model"] for u in res["unavailable"]) + "."]
     return "\n".join(lines) + "\n"
