@@ -108,8 +108,15 @@ def run_demo(out=DEFAULT_OUT, fast=False, weights=None, random_weights=False, n_
     mask = tag_mask(imgs[0].shape)
     todo, notes = _candidates(weights, random_weights)
     rows, panels, tracked, exts = [], [], None, {}
-    for feat, label, kw in todo:
-        ext = exts[feat] = get_extractor(feat, n_features=n_features, **kw)
+    for feat, label, kw in list(todo):
+        try:
+            ext = exts[feat] = get_extractor(feat, n_features=n_features, **kw)
+        except UserError as e:  # e.g. damaged shipped weights: say so, keep the other rows
+            if feat == "sift" or kw.get("weights") is not None:  # --weights FILE given: the user's error
+                raise
+            notes.append(f"{feat}: skipped, {e}")
+            todo.remove((feat, label, kw))
+            continue
         feats, t = [], time.perf_counter()
         for im in tqdm(imgs, desc=feat, unit="img", disable=not progress, leave=False):
             feats.append(extract_image(ext, im, mask))
