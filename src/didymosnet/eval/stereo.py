@@ -34,8 +34,8 @@ Definitions per pair, A → B (N_A = number of keypoints of A, "features"):
 Table values are means over pairs, in percent; "matches" is the mean number of putative
 matches. Pose (:func:`estimate_pose`): essential matrix by OpenCV RANSAC on the putative
 matches (points normalised by each image's K, threshold ``ransac_px`` / mean focal, confidence
-0.99999), ``cv2.recoverPose`` on each returned solution, the one with most cheirality inliers
-kept; error (:func:`pose_error`) = max(rotation angle of R_estᵀ R_gt, angle between the unit
+0.99999, at most ``ransac_iters`` = 1000 iterations, OpenCV's default), ``cv2.recoverPose`` on each
+returned solution, the one with most cheirality inliers kept; error (:func:`pose_error`) = max(rotation angle of R_estᵀ R_gt, angle between the unit
 translations), degrees, the translation angle taken sign-free (min(e, 180° − e), SuperGlue
 convention: an essential matrix fixes t only up to sign). Fewer than 5 matches or a RANSAC
 failure count as 180°. AUC at 5/10/20° by :func:`didymosnet.metrics.pose_auc`.
@@ -71,6 +71,7 @@ class StereoConf:
     occlusion_tol: float = 0.01  # relative range difference
     ransac_px: float = 1.0  # RANSAC threshold, px
     ransac_conf: float = 0.99999
+    ransac_iters: int = 1000  # OpenCV's default maxIters (SuperGlue / AstroVision protocol)
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -128,7 +129,7 @@ def _normalise(xy, K):
     return p[:, :2] / p[:, 2:]
 
 
-def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999):
+def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999, max_iters: int = 1000):
     """Relative pose (R, t unit, inlier mask) of B w.r.t. A from matched pixels (M, 2) each,
     or None when M < 5 or RANSAC / recoverPose fail."""
     import cv2
@@ -138,7 +139,8 @@ def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999)
     na, nb = _normalise(xa, Ka), _normalise(xb, Kb)
     f = np.mean([Ka[0][0], Ka[1][1], Kb[0][0], Kb[1][1]])
     try:
-        E, inl = cv2.findEssentialMat(na, nb, np.eye(3), method=cv2.RANSAC, prob=conf, threshold=ransac_px / f)
+        E, inl = cv2.findEssentialMat(na, nb, np.eye(3), method=cv2.RANSAC, prob=conf, threshold=ransac_px / f,
+                                       maxIters=int(max_iters))
     except cv2.error:
         return None
     if E is None or E.size == 0 or E.shape[0] % 3:
@@ -158,10 +160,11 @@ def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999)
     return best[1], best[2], best[3]
 
 
-def relative_pose_error(xa, xb, Ka, Kb, R_gt, t_gt, ransac_px: float = 1.0, conf: float = 0.99999) -> float:
+def relative_pose_error(xa, xb, Ka, Kb, R_gt, t_gt, ransac_px: float = 1.0, conf: float = 0.99999,
+                        max_iters: int = 1000) -> float:
     """Pose error (degrees) of the pose estimated from matched pixels; 180° when < 5 matches or
     the estimation fails (never raises)."""
-    est = estimate_pose(xa, xb, Ka, Kb, ransac_px, conf)
+    est = estimate_pose(xa, xb, Ka, Kb, ransac_px, conf, max_iters)
     return FAIL_DEG if est is None else pose_error(est[0], est[1], R_gt, t_gt)
 
 
@@ -318,7 +321,7 @@ def score_pair(kpa, da, kpb, db, va, vb, conf: StereoConf) -> dict:
     res = match_metrics(m, gt.ia, gt.ib, len(kpa))
     R_gt, t_gt = relative_pose(va.R, va.t, vb.R, vb.t)
     res["pose_error"] = relative_pose_error(kpa.xy[m[:, 0]], kpb.xy[m[:, 1]], va.cam.K, vb.cam.K, R_gt, t_gt,
-                                            conf.ransac_px, conf.ransac_conf)
+                                            conf.ransac_px, conf.ransac_conf, conf.ransac_iters)
     res["matches"] = m
     return res
 
