@@ -51,6 +51,7 @@ def add_arguments(p):
     sp.add_argument("--max-pairs", type=int, default=100, help="pairs per scene, 0 = all (default 100)")
     sp.add_argument("--max-perspective", type=float, default=60.0, help="deg (default 60)")
     sp.add_argument("--min-overlap", type=float, default=0.1, help="covisible fraction (default 0.1)")
+    sp.add_argument("--ransac-iters", type=int, default=1000, help="RANSAC iteration cap (default 1000, OpenCV's)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--cache", metavar="DIR", help="feature cache root (default: next to --json)")
 
@@ -80,7 +81,8 @@ def run(args) -> int:
         if not args.features:
             raise UserError("--features is empty")
         conf = stereo.StereoConf(max_perspective=args.max_perspective, min_overlap=args.min_overlap,
-                                 max_pairs=args.max_pairs or None, seed=args.seed)
+                                 max_pairs=args.max_pairs or None, seed=args.seed,
+                                 ransac_iters=args.ransac_iters)
         table = args.table or str(Path(args.json).with_suffix(".md"))
         res = stereo.main(args.scenes, args.features, tuple(args.n_features), json_out=args.json, table_out=table,
                           out_dir=args.cache, conf=conf, weights_dir=args.weights_dir,

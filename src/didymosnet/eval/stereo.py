@@ -547,7 +547,17 @@ def plot_matches(sd: SceneData, rows, out, max_side: int = 384) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     plt.close(fig)
+    shrink_png(out)
     return out
+
+
+def shrink_png(path, colors: int = 64) -> None:
+    """Re-save a PNG with an adaptive palette (gray images + two line colours lose nothing visible)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        q = im.convert("RGB").quantize(colors=colors)
+    q.save(path, optimize=True)
 
 
 def main(scenes, features, n_features=(500, 1000), json_out=None, table_out=None, out_dir=None, **kw) -> dict:
