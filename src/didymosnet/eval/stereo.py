@@ -398,6 +398,8 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
     Features without weights (SuperPoint without ``superpoint_weights``, patch models without
     a weights file) give a record with ``"available": false`` and null metrics.
     """
+    import h5py
+
     conf = conf or StereoConf()
     log = log or (lambda m: None)
     check_features(features)
@@ -418,8 +420,6 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
                 if getattr(ext, "weights", None) is not None:
                     weights_used[feat] = {"path": str(ext.weights), "version": ext.version}
                 path = export_features(sd, ids, ext, n, cache, log)
-                import h5py
-
                 per = []
                 with h5py.File(path, "r") as f:
                     for a, b, ang, ov in pairs:
