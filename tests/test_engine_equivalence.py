@@ -9,6 +9,7 @@ scales and orientations) plus synthetic corner cases (constant, saturated, edges
 from pathlib import Path
 
 import numpy as np
+from paths import SHARED
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -18,7 +19,7 @@ from didymosnet.engine.export import export_model  # noqa: E402
 from didymosnet.features.match import match_mutual_nn  # noqa: E402
 from didymosnet.models import build_model, pack_binary, prepare_patches  # noqa: E402
 
-FRAME = Path("/work/shared/data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit")
+FRAME = SHARED / "data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit"
 
 
 def nontrivial(name: str, seed: int = 0, sgd_steps: int = 2):

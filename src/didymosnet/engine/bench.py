@@ -32,7 +32,9 @@ from pathlib import Path
 import numpy as np
 
 NS = (500, 1000, 5000)
-DEFAULT_IMAGE = Path("/work/shared/data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit")
+#: NEAR MSI Eros frame of the workspace's shared data (used when present), else a bundled TAG frame.
+DEFAULT_IMAGE = Path(os.environ.get("DIDYMOSNET_BENCH_IMAGE",
+                                    "/work/shared/data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit"))
 IMAGE_SIDE = 1024
 
 #: (row name, detector, describer, model): describer ∈ sift | superpoint | torch | engine.
@@ -70,6 +72,10 @@ def load_image(path=None, side: int = IMAGE_SIDE) -> tuple[np.ndarray, str]:
     from ..features.io import read_gray
 
     p = Path(path) if path else DEFAULT_IMAGE
+    if path is None and not p.is_file():
+        from ..data import tag_frames
+
+        p = tag_frames()[0]
     img = read_gray(p)
     big = cv2.resize(img, (side, side), interpolation=cv2.INTER_CUBIC)
     return big, f"{p.name} ({img.shape[1]}×{img.shape[0]}) resized to {side}×{side} (bicubic)"
