@@ -3,11 +3,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from paths import SHARED
+
 from didymosnet.errors import UserError
 from didymosnet.features.io import list_images, read_frames, read_gray, read_gray_16, to_uint8
 
-EROS = "/work/shared/data/near_msi_eros/m0126865998f4_2p_iof.fit"
-GIF = "/work/shared/data/orex_samcam_tag_sequence/ocams_tag.gif"
+EROS = SHARED / "data/near_msi_eros/m0126865998f4_2p_iof.fit"
+GIF = SHARED / "data/orex_samcam_tag_sequence/ocams_tag.gif"
+needs_shared = pytest.mark.skipif(not EROS.is_file() or not GIF.is_file(),
+                                  reason="shared real data (../shared) not present")
 
 
 def test_png_8_16_rgb_rgba(tmp_path):
@@ -31,12 +35,16 @@ def test_png_8_16_rgb_rgba(tmp_path):
     assert np.array_equal(read_gray(tmp_path / "c.png"), g)
 
 
-def test_fits_eros_and_nan(tmp_path):
-    from astropy.io import fits
-
+@needs_shared
+def test_fits_eros(tmp_path):
     img = read_gray(EROS)
     assert img.dtype == np.uint8 and img.shape == (244, 537)
     assert img.min() == 0 and img.max() == 255
+
+
+def test_fits_float_and_nan(tmp_path):
+    from astropy.io import fits
+
     d = np.linspace(0, 1, 100 * 50, dtype=np.float32).reshape(50, 100)
     d[3, 4] = np.nan
     fits.PrimaryHDU(d).writeto(tmp_path / "x.fits")
@@ -49,6 +57,7 @@ def test_to_uint8_constant_and_nan():
     assert to_uint8(np.full((4, 4), 5.0)).max() == 0
 
 
+@needs_shared
 def test_gif_frames():
     frames = read_frames(GIF)
     assert len(frames) == 42 and all(f.shape == (400, 400) and f.dtype == np.uint8 for f in frames)
@@ -81,3 +90,11 @@ def test_list_images(tmp_path):
     (tmp_path / "bad.txt").write_text("missing.png\n")
     with pytest.raises(UserError, match="missing.png"):
         list_images(tmp_path / "bad.txt")
+
+
+def test_synthetic_animated_gif(tmp_path):
+    frames = [Image.fromarray(np.full((8, 10), v, np.uint8)) for v in (10, 120, 250)]
+    frames[0].save(tmp_path / "a.gif", save_all=True, append_images=frames[1:])
+    out = read_frames(tmp_path / "a.gif")
+    assert [f.shape for f in out] == [(8, 10)] * 3
+    assert [int(f[0, 0]) for f in out] == [10, 120, 250]
