@@ -137,10 +137,20 @@ def _map(fn, items, workers, desc, progress, chunksize=1):
         else:
             import multiprocessing as mp
 
-            with mp.get_context("fork").Pool(workers) as pool:
-                for res in pool.imap_unordered(fn, items, chunksize=chunksize):
-                    yield res
-                    bar.update()
+            import cv2
+
+            # A forked child inherits OpenCV's thread-pool state but not its threads: if the
+            # parent has run parallel OpenCV code, the child's first parallel call hangs.
+            # Shrinking the pool to 1 thread before forking stops those threads.
+            n_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            try:
+                with mp.get_context("fork").Pool(workers) as pool:
+                    for res in pool.imap_unordered(fn, items, chunksize=chunksize):
+                        yield res
+                        bar.update()
+            finally:
+                cv2.setNumThreads(n_threads)
     finally:
         bar.close()
 
