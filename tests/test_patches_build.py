@@ -29,6 +29,10 @@ def scenes(tmp_path_factory):
 @pytest.fixture(scope="module")
 def built(scenes, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "sift.h5"
+    # parallel OpenCV work in this process first: forked workers used to hang after it
+    from didymosnet.features.detect import detect_sift
+
+    detect_sift((np.random.default_rng(0).random((256, 256)) * 255).astype(np.uint8), 500)
     stats = make_patches(scenes, out, {"n_features": 400}, workers=2, progress=False, log=lambda *a: None)
     return out, stats
 
