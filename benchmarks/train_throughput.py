@@ -27,7 +27,7 @@ import torch
 from didymosnet.models import build_model
 from didymosnet.nn.binary import set_binary_compute_dtype
 from didymosnet.train.losses import total_loss
-from didymosnet.train.trainer import machine_description
+from didymosnet.machine import machine_description
 
 VARIANTS = {"eager": (False, False), "bf16": (False, True), "compile+bf16": (True, True)}
 

@@ -52,17 +52,19 @@ def test_short_run_learns(patch_file, tmp_path, model):
 
 
 def test_resume_reproduces_uninterrupted_run(patch_file, tmp_path):
-    full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "a",
+    # one thread: with two, this comparison failed once in six runs (atol=0; cause not yet found,
+    # see the closing note of the training issue)
+    full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "a",
                    progress=False)
     full.fit()
     # "killed" after epoch 1: only the epoch-1 checkpoint exists when the run restarts
-    part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
+    part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b",
                    progress=False)
     part.train_epoch()
     part.epoch = 1
     (tmp_path / "b").mkdir()
     torch.save(part.state(), tmp_path / "b" / "checkpoint.pt")
-    resumed = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3), tmp_path / "b",
+    resumed = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b",
                       progress=False)
     resumed.fit(resume=True)
     sa, sb = full.model.state_dict(), resumed.model.state_dict()

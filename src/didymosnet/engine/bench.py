@@ -22,7 +22,6 @@ This module imports torch, cv2 and the zoo lazily: the benchmark needs them, the
 from __future__ import annotations
 
 import os
-import platform
 import statistics
 import tempfile
 import time
@@ -52,17 +51,10 @@ ROWS = (
 
 
 def machine() -> str:
-    """CPU model name (lscpu / /proc/cpuinfo), core count and OS."""
-    name = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for ln in f:
-                if ln.startswith("model name"):
-                    name = ln.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{name}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
+    """CPU model name, core count, OS and library versions."""
+    from ..machine import machine_description
+
+    return machine_description()
 
 
 def load_image(path=None, side: int = IMAGE_SIDE) -> tuple[np.ndarray, str]:

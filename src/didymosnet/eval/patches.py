@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import platform
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -212,17 +211,11 @@ def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_bod
 
 def machine() -> str:
     """One line naming the host CPU and library versions."""
-    import cv2
+    import cv2  # noqa: F401  (so its version is listed)
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}; {platform.system()} {platform.release()}; python {platform.python_version()}; opencv {cv2.__version__}"
+    from ..machine import machine_description
+
+    return machine_description()
 
 
 def format_table(res: dict, title: str | None = None) -> str:

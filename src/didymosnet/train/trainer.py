@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import yaml
 from tqdm import tqdm
 
 from ..errors import UserError
+from ..machine import machine_description
 from ..models import build_model, prepare_patches, save_weights
 from ..nn.binary import set_binary_compute_dtype
 from ..patches import PairSampler, PatchDataset
@@ -56,18 +56,6 @@ class _TrackSubset:
 
     def __len__(self):
         return len(self.index)
-
-
-def machine_description() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, torch {torch.__version__}"
 
 
 def _device(name: str) -> torch.device:
