@@ -21,6 +21,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import intrinsic
 
+from ..features.match import popcount64  # noqa: F401  (hardware popcount, shared with the matcher)
+
 # Layer-table columns (int64) of a binary conv layer.
 (T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW64, T_WOFF, T_FOFF, T_SCAL, T_MODE,
  T_NPAD, T_KK) = range(15)
@@ -28,16 +30,6 @@ N_COLS = 15
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
 PATCH = 32  # compile-time constant: fixed trip counts let LLVM vectorise the first conv
-
-
-@intrinsic
-def popcount64(typingctx, x):
-    """Hardware popcount (``llvm.ctpop.i64``; vpopcntq when vectorised on AVX-512 VPOPCNTDQ)."""
-    if isinstance(x, types.Integer) and x.bitwidth == 64:
-        def codegen(context, builder, sig, args):
-            return builder.ctpop(args[0])
-        return types.uint64(types.uint64), codegen
-    return None
 
 
 @intrinsic

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..metrics import fpr95
+from .output import write_results
 
 SIFT_PATCH_ETA = 32 / 16  # η of a 16η patch resampled to 32 px, in patch pixels
 FLOAT_MODELS = ("sift", "hynet", "baseline", "didymosnet")  # table order; others appended
@@ -260,10 +261,5 @@ def format_table(res: dict, title: str | None = None) -> str:
 def main(datasets, models, json_out=None, table_out=None, **kw) -> dict:
     """Library entry point of ``didymosnet eval patches``: evaluate, write JSON / Markdown."""
     res = evaluate_patches(datasets, models, **kw)
-    if json_out:
-        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_out).write_text(json.dumps(res, indent=1) + "\n")
-    if table_out:
-        Path(table_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(table_out).write_text(format_table(res))
+    write_results(res, format_table, json_out, table_out)
     return res

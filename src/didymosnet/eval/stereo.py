@@ -53,6 +53,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..metrics import pose_auc
+from .output import write_results
 
 FAIL_DEG = 180.0
 MIN_POSE_MATCHES = 5
@@ -565,10 +566,5 @@ def main(scenes, features, n_features=(500, 1000), json_out=None, table_out=None
     out_dir = Path(out_dir or (Path(json_out).parent if json_out else "eval_stereo"))
     res = evaluate_stereo(scenes, features, n_features, out_dir=out_dir,
                           log=lambda m: print(m, file=sys.stderr), **kw)
-    if json_out:
-        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_out).write_text(json.dumps(res, indent=1) + "\n")
-    if table_out:
-        Path(table_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(table_out).write_text(format_table(res))
+    write_results(res, format_table, json_out, table_out)
     return res
