@@ -13,7 +13,7 @@ def test_tsum_matches_torch_sum(n):
     torch = pytest.importorskip("torch")
     rng = np.random.default_rng(n)
     x = (rng.standard_normal((200, n)) * 3 + 1).astype(np.float32) ** 2
-    lev = np.zeros((4, 4, 8), np.float32)
+    lev = np.zeros(128, np.float32)
     ours = np.array([K.tsum(row, 0, n, lev) for row in x], np.float32)
     ref = torch.from_numpy(x).sum(dim=1).numpy()
     np.testing.assert_array_equal(ours, ref)

@@ -65,3 +65,15 @@ def test_deterministic_and_count():
     assert 100 <= len(a) <= 220  # n_features, plus extra orientations
     assert np.all(np.diff(a.score) <= 0)
     assert np.all(np.abs(a.angle) <= np.pi + 1e-6)
+
+
+def test_to_cv_repacks_sift_octave_for_compute():
+    """to_cv() re-packs OpenCV's SIFT octave word (octave | layer << 8 | xi << 16), so
+    SIFT.compute on our keypoints gives OpenCV's own descriptors."""
+    img = _texture(300, 3)
+    sift = cv2.SIFT_create(300)
+    cvk, d = sift.detectAndCompute(img, None)
+    ours = Keypoints.from_cv(cvk, "sift").to_cv()
+    assert [k.octave for k in ours] == [k.octave for k in cvk]
+    _, d2 = sift.compute(img, ours)
+    assert d2.shape == d.shape and np.array_equal(d2, d)

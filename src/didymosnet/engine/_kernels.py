@@ -46,50 +46,47 @@ def fma32(typingctx, a, b, c):
 def tsum(x, off, n, lev):
     """float32 sum of x[off:off+n] in the order of torch's CPU cascade sum (8 float lanes,
     4-way ILP, 16-step level cascade) — bit-identical to ``torch.sum`` over a contiguous
-    row on an AVX2/AVX-512 build (verified in tests). ``lev``: (4, 4, 8) f4 scratch."""
+    row on an AVX2/AVX-512 build (verified in tests). ``lev``: (128,) f4 scratch, laid out
+    [level j (4)][accumulator k (4)][lane (8)], so each step is one 32-float vector add."""
     L = 8
     zero = F32(0.0)
-    lev[:, :, :] = zero
     if n < L:
         s = zero
         for i in range(n):
             s = s + x[off + i]
         return s
+    lev[:] = zero
     nv = n // L
     ilp = nv // 4
     i = 0
     while i + 16 <= ilp:
         for j in range(16):
-            for k in range(4):
-                base = off + ((i + j) * 4 + k) * L
-                for ln in range(L):
-                    lev[0, k, ln] = lev[0, k, ln] + x[base + ln]
+            base = off + (i + j) * 32
+            for t in range(32):
+                lev[t] = lev[t] + x[base + t]
         i += 16  # torch advances before the cascade test
         for j in range(1, 4):
-            for k in range(4):
-                for ln in range(L):
-                    lev[j, k, ln] = lev[j, k, ln] + lev[j - 1, k, ln]
-                    lev[j - 1, k, ln] = zero
+            for t in range(32):
+                lev[j * 32 + t] = lev[j * 32 + t] + lev[(j - 1) * 32 + t]
+                lev[(j - 1) * 32 + t] = zero
             if (i & (15 << (j * 4))) != 0:
                 break
     while i < ilp:
-        for k in range(4):
-            base = off + (i * 4 + k) * L
-            for ln in range(L):
-                lev[0, k, ln] = lev[0, k, ln] + x[base + ln]
+        base = off + i * 32
+        for t in range(32):
+            lev[t] = lev[t] + x[base + t]
         i += 1
     for j in range(1, 4):
-        for k in range(4):
-            for ln in range(L):
-                lev[0, k, ln] = lev[0, k, ln] + lev[j, k, ln]
+        for t in range(32):
+            lev[t] = lev[t] + lev[j * 32 + t]
     for v in range(ilp * 4, nv):
         for ln in range(L):
-            lev[0, 0, ln] = lev[0, 0, ln] + x[off + v * L + ln]
+            lev[ln] = lev[ln] + x[off + v * L + ln]
     s = zero
     for t in range(nv * L, n):
         s = s + x[off + t]
     for ln in range(L):
-        p = ((lev[0, 0, ln] + lev[0, 1, ln]) + lev[0, 2, ln]) + lev[0, 3, ln]
+        p = ((lev[ln] + lev[8 + ln]) + lev[16 + ln]) + lev[24 + ln]
         s = s + p
     return s
 
@@ -167,12 +164,12 @@ def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
     g = fb[C:2 * C]
     be = fb[2 * C:3 * C]
     tau = fb[4 * C:5 * C]
-    if mode != MODE_BITS:
+    if mode != MODE_BITS:  # channels-last (H, W, C) for the batched float tail
         for c in range(C):
             o = c * n
             gc, rc, bc, tc = g[c], r[c], be[c], tau[c]
             for i in range(n):
-                fout[o + i] = max(gc * (z[o + i] * rc) + bc, tc)
+                fout[i * C + c] = max(gc * (z[o + i] * rc) + bc, tc)
         return
     wp = H + 2 * npad
     cw = C // 32
@@ -216,33 +213,49 @@ def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z, bias, sq, epi):
     """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product;
     with ``epi`` also + bias[co] (one float32 rounding, as torch) and sq = z².
 
-    rows (kw64, P) uint64 (transposed im2col), wt (C_out, kw64) uint64; the inner loop runs
-    over output pixels with the weight word broadcast (vectorised to vpopcntq)."""
-    w4 = kw64 - kw64 % 4
-    for co in range(cout):
-        acc[:P] = 0
-        wo = co * kw64
-        for w in range(0, w4, 4):  # 4 words per pass: one accumulator update per 4 popcounts
-            v0, v1, v2, v3 = wt[wo + w], wt[wo + w + 1], wt[wo + w + 2], wt[wo + w + 3]
+    rows (kw64, P) uint64 (transposed im2col), wt (C_out, kw64) uint64; acc ≥ 4·P uint64.
+    Four output channels per pass: each row word is loaded once for four popcounts, and the
+    inner loop runs over output pixels with the weight words broadcast (vectorised to
+    vpopcntq). 1.1–1.9× the one-channel loop here (benchmarks/engine_gemm.py)."""
+    c4 = cout - cout % 4
+    for co in range(0, c4, 4):
+        acc[:4 * P] = 0
+        w0 = co * kw64
+        for w in range(kw64):
+            v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw64 + w], wt[w0 + 2 * kw64 + w], wt[w0 + 3 * kw64 + w]
             o = w * P
             for p in range(P):
-                acc[p] += (popcount64(rows[o + p] ^ v0) + popcount64(rows[o + P + p] ^ v1)
-                           + popcount64(rows[o + 2 * P + p] ^ v2) + popcount64(rows[o + 3 * P + p] ^ v3))
-        for w in range(w4, kw64):
-            wv = wt[wo + w]
+                r = rows[o + p]
+                acc[p] += popcount64(r ^ v0)
+                acc[P + p] += popcount64(r ^ v1)
+                acc[2 * P + p] += popcount64(r ^ v2)
+                acc[3 * P + p] += popcount64(r ^ v3)
+        _gemm_out(acc, co, 4, P, kk, z, bias, sq, epi)
+    for co in range(c4, cout):
+        acc[:P] = 0
+        for w in range(kw64):
+            wv = wt[co * kw64 + w]
             o = w * P
             for p in range(P):
                 acc[p] += popcount64(rows[o + p] ^ wv)
-        o = co * P
+        _gemm_out(acc, co, 1, P, kk, z, bias, sq, epi)
+
+
+@njit(cache=True, error_model="numpy")
+def _gemm_out(acc, co, m, P, kk, z, bias, sq, epi):
+    """Epilogue of ``m`` output channels from co: popcounts → ±1 dot products (+ bias, z²)."""
+    for j in range(m):
+        o = (co + j) * P
+        a = j * P
         if epi:
-            b = bias[co]
+            b = bias[co + j]
             for p in range(P):
-                z[o + p] = F32(kk - 2 * np.int64(acc[p])) + b
-            for p in range(P):
-                sq[o + p] = z[o + p] * z[o + p]
+                v = F32(kk - 2 * np.int64(acc[a + p])) + b
+                z[o + p] = v
+                sq[o + p] = v * v
         else:
             for p in range(P):
-                z[o + p] = F32(kk - 2 * np.int64(acc[p]))
+                z[o + p] = F32(kk - 2 * np.int64(acc[a + p]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -292,7 +305,7 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
     imgs (N, 32, 32) uint8; tabs (L, N_COLS) int64 binary-layer table; wbits uint64 (all
     binary weights, each layer (C_out, kw64)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
     [thr|pol] of a binary head (integers, exact in float32).
-    out_float (N, C·H·W) f4 for a float tail, or out_bits (N, D/8) uint8 for a binary head.
+    out_float (N, H·W·C) f4 (channels last) for a float tail, or out_bits (N, D/8) uint8 for a binary head.
     """
     N = imgs.shape[0]
     L = tabs.shape[0]
@@ -302,11 +315,11 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
         a0 = np.empty(amax, np.uint32)
         a1 = np.empty(amax, np.uint32)
         rows32 = np.empty(1024 * 64, np.uint32)
-        acc = np.empty(1024, np.uint64)
+        acc = np.empty(4 * 1024, np.uint64)
         z = np.empty(32 * 1024 * 8, np.float32)
         sq = np.empty(32 * 1024 * 8, np.float32)
         xpad = np.empty(34 * 34, np.float32)
-        lev = np.empty((4, 4, 8), np.float32)
+        lev = np.empty(128, np.float32)
         words = np.empty(1024, np.uint32)
         for n in range(ci * chunk, min(N, (ci + 1) * chunk)):
             _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words)

@@ -339,9 +339,9 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
     e = engine
     img = np.random.default_rng(seed).integers(0, 256, (32, 32), dtype=np.uint8)
     a0, a1 = np.empty(34 * 34 * 8, np.uint32), np.empty(34 * 34 * 8, np.uint32)
-    rows32, acc = np.empty(65536, np.uint32), np.empty(1024, np.uint64)
+    rows32, acc = np.empty(65536, np.uint32), np.empty(4 * 1024, np.uint64)
     z, sq = np.empty(32 * 1024 * 8, np.float32), np.empty(32 * 1024 * 8, np.float32)
-    xpad, lev, words = np.empty(34 * 34, np.float32), np.empty((4, 4, 8), np.float32), np.empty(1024, np.uint32)
+    xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(128, np.float32), np.empty(1024, np.uint32)
     fo, ho = np.zeros(32 * 1024 * 8, np.float32), np.zeros(64, np.uint8)
     out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
         rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, sq, lev, words), 2)}]

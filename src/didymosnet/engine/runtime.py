@@ -92,24 +92,32 @@ def _threads(n: int):
 
 
 def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int) -> np.ndarray:
-    """(N, C, H, W) f4 ⊛ (C_out, C, k, k) → (N, C_out, H', W') with zero padding, via one sgemm."""
-    n, c, h, _ = x.shape
+    """Channels-last (N, H, W, C) f4 ⊛ (C_out, C, k, k) → (N, H', W', C_out), zero padding, one sgemm.
+
+    The im2col rows are ordered (k_h, k_w, C), so each tap copies a contiguous run of C floats;
+    for the non-overlapping 2×2/stride-2 convs of DidymosNet the gather is a plain reshape-transpose."""
+    n, h, _, c = x.shape
     cout, _, k, _ = w.shape
     if pad:
-        x = np.pad(x, ((0, 0), (0, 0), (pad, pad), (pad, pad)))
-    win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(2, 3))[:, :, ::stride, ::stride]
-    ho = win.shape[2]
-    cols = win.transpose(0, 2, 3, 1, 4, 5).reshape(n * ho * ho, c * k * k)
-    y = cols @ w.reshape(cout, -1).T
+        x = np.pad(x, ((0, 0), (pad, pad), (pad, pad), (0, 0)))
+        h += 2 * pad
+    ho = (h - k) // stride + 1
+    if k == stride and h == ho * k:
+        cols = x.reshape(n, ho, k, ho, k, c).transpose(0, 1, 3, 2, 4, 5)
+    else:
+        win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(1, 2))[:, ::stride, ::stride]
+        cols = win.transpose(0, 1, 2, 4, 5, 3)  # (N, H', W', k_h, k_w, C)
+    cols = cols.reshape(n * ho * ho, k * k * c)
+    y = cols @ np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
     y += b
-    return y.reshape(n, ho, ho, cout).transpose(0, 3, 1, 2)
+    return y.reshape(n, ho, ho, cout)
 
 
 def _frn_tlu(y: np.ndarray, g, be, eps, tau) -> np.ndarray:
-    nu2 = np.mean(np.square(y), axis=(2, 3), keepdims=True)
-    c = y.shape[1]
-    out = g.reshape(1, c, 1, 1) * (y * (1.0 / np.sqrt(nu2 + eps.reshape(1, c, 1, 1)))) + be.reshape(1, c, 1, 1)
-    return np.maximum(out, tau.reshape(1, c, 1, 1))
+    """FRN + TLU of channels-last (N, H, W, C) f4 (per-channel parameters (C,))."""
+    nu2 = np.mean(np.square(y), axis=(1, 2), keepdims=True)
+    out = g * (y * (1.0 / np.sqrt(nu2 + eps))) + be
+    return np.maximum(out, tau)
 
 
 class Engine:
@@ -254,12 +262,12 @@ class Engine:
                     out_float, out_bits, int(self.conf["chunk"]))
         if self.head_binary:
             return out_bits
-        x = out_float.reshape(n, c, h, h)
+        x = out_float.reshape(n, h, h, c)
         for e in self.tail:
             x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"])
             if not e["head"]:
                 x = _frn_tlu(x, e["gamma"], e["beta"], e["eps"], e["tau"])
-        x = x.reshape(n, -1)
+        x = x.transpose(0, 3, 1, 2).reshape(n, -1)  # torch's (C, H, W) flatten order
         if self.binary:
             return np.packbits(x >= 0, axis=1)
         norm = np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]

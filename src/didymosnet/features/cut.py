@@ -90,9 +90,9 @@ def cut_patches(img, xy, side, angle=None, out: int = 32, upright: bool = False,
     pyr = img if isinstance(img, Pyramid) else Pyramid(img)
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     n = len(xy)
-    res = np.zeros((n, out, out), dtype)
     if n == 0:
-        return res
+        return np.zeros((0, out, out), dtype)
+    res = np.empty((n, out, out), dtype)  # every keypoint is written by exactly one level below
     side = np.broadcast_to(np.asarray(side, np.float64), (n,))
     if np.any(~np.isfinite(side)) or np.any(side <= 0):
         raise ValueError("patch side must be positive and finite")
@@ -119,8 +119,10 @@ def cut_patches(img, xy, side, angle=None, out: int = 32, upright: bool = False,
         for i0 in range(0, len(idx_all), _REMAP_MAX_ROWS):  # cv2.remap: dst rows < 32767
             idx = idx_all[i0:i0 + _REMAP_MAX_ROWS]
             a, b = A[idx, None, None], B[idx, None, None]
-            mx = cx[idx, None, None] + a * u + b * v
-            my = cy[idx, None, None] - b * u + a * v
+            mx = cx[idx, None, None] + a * u  # (m, 1, out), then in place (same rounding order)
+            mx = mx + b * v
+            my = cy[idx, None, None] - b * u
+            my = my + a * v
             m = len(idx)
             patch = cv2.remap(src, mx.reshape(m, out * out), my.reshape(m, out * out),
                               cv2.INTER_LINEAR, borderMode=bmode, borderValue=0)

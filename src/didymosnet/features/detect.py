@@ -73,8 +73,15 @@ class Keypoints:
 
         k = SIZE_PER_SCALE[self.detector]
         deg = np.mod(-np.degrees(self.angle.astype(np.float64)), 360.0)
+        octv = self.octave.astype(np.int64)
+        if self.detector == "sift":  # re-pack OpenCV's octave | layer << 8 | xi << 16 for SIFT.compute
+            size = self.scale.astype(np.float64) * k
+            t = 3.0 * np.log2(np.maximum(size, 1e-6) / (2.0 * 1.6 * np.exp2(octv)))  # layer + xi, 3 layers
+            layer = np.clip(np.rint(t), 1, 3)
+            xi = np.clip(t - layer, -0.5, 0.5)
+            octv = (octv & 255) | (layer.astype(np.int64) << 8) | (np.rint((xi + 0.5) * 255).astype(np.int64) << 16)
         return [cv2.KeyPoint(float(x), float(y), float(s * k), float(a), float(r), int(o))
-                for (x, y), s, a, r, o in zip(self.xy, self.scale, deg, self.score, self.octave)]
+                for (x, y), s, a, r, o in zip(self.xy, self.scale, deg, self.score, octv)]
 
     @classmethod
     def from_cv(cls, kps, detector: str = "sift") -> "Keypoints":

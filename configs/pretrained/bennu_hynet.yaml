@@ -1,0 +1,17 @@
+# Shipped pretrained weights for hynet (docs/training.md, "Pretrained weights").
+# Trained on rendered Bennu (scripts/build_standard_datasets.sh); the other bodies are held out.
+# Budget: one session on a 2-core CPU, two runs side by side with one thread each
+# (scripts/train_pretrained.sh). Paper: 200 epochs on ~570k patches.
+model: hynet
+data:
+  train: /work/data/didymosnet/bennu_sift.h5
+  val_fraction: 0.05
+  val_pairs: 2000
+  max_perspective: 60
+train:
+  epochs: 16
+  batch_pairs: 512
+  lr: 0.01
+  seed: 0
+  threads: 1
+  compile: true
