@@ -14,8 +14,10 @@
 #
 # Environment overrides (defaults in brackets):
 #   DATA        [/work/data/didymosnet]  root of chunks/ and scenes/
-#   PATCH_FILES [$DATA/chunks/{bennu,eros,itokawa,67p,phobos}_c00_sift.h5]
-#   SCENES      [$DATA/scenes/<body>/c01 where complete (held out from the c00 patch files), else c00]
+#   PATCH_FILES [$DATA/{bennu,eros,itokawa,67p,phobos}_sift.h5]   standard datasets (orientation check 30°)
+#   PAPER_PATCH_FILES [$DATA/<body>_sift_paper.h5 where present]  the paper's procedure (no orientation
+#               check): a second Table 1, docs/results/patch_table_paper.{md,json}
+#   SCENES      [$DATA/scenes/<body>/c01 where complete, else c00] (bennu: in the training data)
 #   MODELS      [sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp]           (Table 1 rows)
 #   FEATURES    [sift,superpoint,dog+hynet,dog+didymosnet,orb,fast+didymosnet_pm,fast+didymosnet_pmp]
 #   N_PAIRS     [50000]  matching (and as many non-matching) patch pairs per file
@@ -32,7 +34,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --weights-dir) WEIGHTS_DIR="$2"; shift 2 ;;
     --label) LABEL="$2"; shift 2 ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
     *) echo "paper_tables.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -43,7 +45,11 @@ PY="${PYTHON:-$(command -v python || echo /work/venv/bin/python)}"
 BODIES="bennu eros itokawa 67p phobos"
 if [[ -z "${PATCH_FILES:-}" ]]; then
   PATCH_FILES=""
-  for b in $BODIES; do f="$DATA/chunks/${b}_c00_sift.h5"; [[ -f "$f" ]] && PATCH_FILES+=" $f"; done
+  for b in $BODIES; do f="$DATA/${b}_sift.h5"; [[ -f "$f" ]] && PATCH_FILES+=" $f"; done
+fi
+if [[ -z "${PAPER_PATCH_FILES+x}" ]]; then
+  PAPER_PATCH_FILES=""
+  for b in $BODIES; do f="$DATA/${b}_sift_paper.h5"; [[ -f "$f" ]] && PAPER_PATCH_FILES+=" $f"; done
 fi
 if [[ -z "${SCENES:-}" ]]; then
   SCENES=""
@@ -67,22 +73,29 @@ echo "weights dir: $WEIGHTS_DIR" >&2
 # shellcheck disable=SC2086
 "$PY" -m didymosnet eval patches $PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
   --n-pairs "$N_PAIRS" --json "$RES/patch_table.json" --table "$RES/patch_table.md"
+TABLES="patch_table stereo_table"
+if [[ -n "$PAPER_PATCH_FILES" ]]; then
+  # shellcheck disable=SC2086
+  "$PY" -m didymosnet eval patches $PAPER_PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
+    --n-pairs "$N_PAIRS" --json "$RES/patch_table_paper.json" --table "$RES/patch_table_paper.md"
+  TABLES="$TABLES patch_table_paper"
+fi
 # shellcheck disable=SC2086
 "$PY" -m didymosnet eval stereo $SCENES --features "$FEATURES" --n-features 500,1000 \
   --weights-dir "$WEIGHTS_DIR" --max-pairs "$MAX_PAIRS" "${SP[@]}" --cache "$CACHE" \
   --json "$RES/stereo_table.json" --table "$RES/stereo_table.md" --plots "$FIG"
 
 # provenance header: label, weights used (checksums), command, date
-"$PY" - "$RES" "$WEIGHTS_DIR" "$LABEL" <<'EOF'
+"$PY" - "$RES" "$WEIGHTS_DIR" "$LABEL" $TABLES <<'EOF'
 import hashlib, json, sys, datetime
 from pathlib import Path
-res, wdir, label = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
+res, wdir, label, tables = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], sys.argv[4:]
 lines = []
 for p in sorted(wdir.glob("*.pt")):
     lines.append(f"- `{p.name}`: sha256 {hashlib.sha256(p.read_bytes()).hexdigest()[:16]}")
 head = (f"**{label}**\n\n" if label else "") + f"Weights dir `{wdir}`:\n" + ("\n".join(lines) or "- (none)") + \
        f"\n\nGenerated {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC by benchmarks/paper_tables.sh.\n\n"
-for name in ("patch_table", "stereo_table"):
+for name in tables:
     md = res / f"{name}.md"
     md.write_text(head + md.read_text())
     js = res / f"{name}.json"

@@ -28,17 +28,19 @@ MAX_CHUNKS=${MAX_CHUNKS:-8}
 DETECTOR=${DETECTOR:-sift}
 N_FEATURES=${N_FEATURES:-4000}
 SEED=${SEED:-0}
+ANGLE_TOL=${ANGLE_TOL:-30}     # degrees: orientation check (docs/patches.md); "none" = paper (scale check only)
 WORKERS=${WORKERS:-2}
 DEADLINE=${DEADLINE:-}         # UTC HH:MM: no new render starts after it
 PY=${PYTHON:-python}
 DN="$PY -m didymosnet"
 
+ANGLE=(); [ "$ANGLE_TOL" != "none" ] && ANGLE=(--angle-tol "$ANGLE_TOL")
 mkdir -p "$OUT/logs" "$OUT/chunks"
 LOG="$OUT/logs"
 SUMMARY="$LOG/summary.tsv"
 deadline_s=""
 if [ -n "$DEADLINE" ]; then deadline_s=$(date -u -d "$DEADLINE" +%s); fi
-echo "# $(date -u +%FT%TZ) start: bodies=[$BODIES] size=$SIZE chunk=$CHUNK target=$TARGET detector=$DETECTOR n_features=$N_FEATURES seed=$SEED" >> "$SUMMARY"
+echo "# $(date -u +%FT%TZ) start: bodies=[$BODIES] size=$SIZE chunk=$CHUNK target=$TARGET detector=$DETECTOR n_features=$N_FEATURES seed=$SEED angle_tol=$ANGLE_TOL" >> "$SUMMARY"
 T0=$(date +%s)
 
 count() {  # patches in a chunk file
@@ -53,7 +55,7 @@ merge() {  # combine the chunks of body $1 into its dataset
   for ((k = 0; k < ${nchunks[$b]}; k++)); do scenes+=("$OUT/scenes/$b/c$(printf %02d $k)"); done
   [ ${#scenes[@]} -gt 0 ] || return 0
   $DN make-patches "${scenes[@]}" --out "$OUT/${b}_${DETECTOR}.h5" --detector "$DETECTOR" \
-      --n-features "$N_FEATURES" --seed "$SEED" --workers "$WORKERS" --overwrite --quiet \
+      --n-features "$N_FEATURES" --seed "$SEED" --workers "$WORKERS" --overwrite --quiet "${ANGLE[@]}" \
       > "$LOG/${b}_${DETECTOR}.txt" 2> "$LOG/${b}_${DETECTOR}.err"
   local p
   p=$(count "$OUT/${b}_${DETECTOR}.h5")
@@ -80,7 +82,7 @@ for ((round = 0; round < MAX_CHUNKS; round++)); do
     cf="$OUT/chunks/${b}_c${k}_${DETECTOR}.h5"
     if [ ! -f "$cf" ]; then
       $DN make-patches "$scene" --out "$cf" --detector "$DETECTOR" --n-features "$N_FEATURES" \
-          --seed "$SEED" --workers "$WORKERS" --overwrite --quiet > "$LOG/patches_${b}_c$k.txt" 2>&1
+          --seed "$SEED" --workers "$WORKERS" --overwrite --quiet "${ANGLE[@]}" > "$LOG/patches_${b}_c$k.txt" 2>&1
     fi
     p=$(count "$cf")
     total[$b]=$((${total[$b]} + p))

@@ -244,3 +244,32 @@ def test_cli(scenes, tmp_path, capsys):
     for r in ("not_found", "occluded", "outside_mask", "scale_mismatch", "not_bijective"):
         assert r in txt
     assert main(["make-patches", str(scenes[0]), "--out", str(out), "--quiet"]) == 2  # exists
+
+
+def test_orientation_check(scenes):
+    """``angle_tol``: correspondences whose detected B orientation is more than angle_tol from
+    A's orientation carried into B by the ground truth are rejected (``orientation_mismatch``);
+    off by default (the paper checks scale only)."""
+    from didymosnet.features.detect import detect_sift
+    from didymosnet.patches.correspond import image_keypoints, match_pair, predicted_angle
+
+    sc = load_scene(scenes[0])
+    views = build_mod._scene_views(sc)
+    kps = [image_keypoints(detect_sift(to_uint8(sc.load_image(i)), 400), v) for i, v in zip(sc.image_ids, views)]
+    n_kept = n_rej = 0
+    for i in range(len(kps) - 1):
+        a, b, va, vb = kps[i], kps[i + 1], views[i], views[i + 1]
+        off = match_pair(a, b, va, vb)
+        assert off.counts["orientation_mismatch"] == 0
+        uv = project(vb.cam, vb.R, vb.t, np.nan_to_num(a.X))[0]
+        pred = predicted_angle(a, va, vb, uv)
+        diff = np.degrees(np.abs(np.angle(np.exp(1j * (b.kp.angle[off.ib] - pred[off.ia])))))
+        on = match_pair(a, b, va, vb, angle_tol=30.0)
+        expect = off.ia[diff <= 30.0]
+        assert np.array_equal(on.ia, expect)
+        assert on.counts["orientation_mismatch"] == len(off.ia) - len(expect)
+        assert on.counts["kept"] + on.counts["orientation_mismatch"] == off.counts["kept"]
+        assert match_pair(a, b, va, vb, angle_tol=0.0).counts["kept"] <= on.counts["kept"]
+        n_kept += on.counts["kept"]
+        n_rej += on.counts["orientation_mismatch"]
+    assert n_kept > 30 and n_rej > 0

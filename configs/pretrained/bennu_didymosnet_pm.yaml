@@ -1,5 +1,6 @@
 # Shipped pretrained weights for didymosnet_pm (docs/training.md, "Pretrained weights").
-# Trained on rendered Bennu (scripts/build_standard_datasets.sh); the other bodies are held out.
+# Trained on rendered Bennu (scripts/build_standard_datasets.sh, orientation check 30°); the other
+# bodies are held out.
 # Budget: one session on a 2-core CPU, two runs side by side with one thread each
 # (scripts/train_pretrained.sh). Paper: 200 epochs on ~570k patches.
 model: didymosnet_pm
@@ -9,7 +10,7 @@ data:
   val_pairs: 2000
   max_perspective: 60
 train:
-  epochs: 16
+  epochs: 12
   batch_pairs: 512
   lr: 0.01
   seed: 0

@@ -27,6 +27,9 @@ def add_arguments(p):
                    help="largest relative rotation between paired images, degrees (default 60)")
     p.add_argument("--max-pairs", type=int, default=None, help="random subset of pairs per scene")
     p.add_argument("--max-px", type=float, default=3.0, help="correspondence tolerance, pixels (default 3)")
+    p.add_argument("--angle-tol", type=float, default=None, metavar="DEG",
+                   help="reject correspondences whose detected orientation differs from the ground-truth "
+                        "one by more than DEG degrees (default: no check, as the paper)")
     p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted build (FILE.h5.partial)")
@@ -44,7 +47,7 @@ def run(args) -> int:
     conf = {"detector": args.detector, "n_features": args.n_features,
             "contrast_threshold": args.contrast_threshold,
             "max_perspective": args.max_perspective, "max_pairs": args.max_pairs,
-            "max_px": args.max_px, "seed": args.seed}
+            "max_px": args.max_px, "seed": args.seed, "angle_tol": args.angle_tol}
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
                          workers=args.workers, progress=not args.quiet, log=log)

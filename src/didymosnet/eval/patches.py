@@ -112,10 +112,29 @@ def dataset_body(ds) -> str:
     return ds.path.name.split("_")[0]
 
 
-def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str | None = None) -> PatchModel:
+def _engine_describe(net, binary: bool):
+    """describe(patches) through the bit-packed engine (all cores): float (N, D) unit vectors, or
+    ±1 float (N, D) for binary descriptors (bit-identical to torch eval mode, tests/test_engine_*)."""
+    import os
+    import tempfile
+
+    from ..engine.export import export_model
+    from ..engine.runtime import Engine
+
+    with tempfile.TemporaryDirectory() as tmp:
+        eng = Engine.load(export_model(net, Path(tmp) / f"{net.name}.dnet"), threads=os.cpu_count() or 1)
+    if not binary:
+        return eng.describe
+    return lambda p: np.unpackbits(eng.describe(p), axis=1).astype(np.float32) * 2.0 - 1.0
+
+
+def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str | None = None,
+                     backend: str | None = None) -> PatchModel:
     """``sift`` or a zoo model with weights (``weights`` file, else ``weights_dir/<name>.pt``).
 
-    UserError when a learned model has no weights: FPR95 of random weights is never reported.
+    ``backend``: "engine" (default for nets with binary layers: the deploy runtime, much
+    faster on CPU) or "torch" (eval mode). UserError when a learned model has no weights:
+    FPR95 of random weights is never reported.
     """
     if name == "sift":
         return PatchModel("sift", sift_describe_patches)
@@ -134,9 +153,16 @@ def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str 
     meta = load_weights(net, path) or {}
     net.eval()
     mflops = float(count(build_model(name)).mflops)
-    torch.set_num_threads(max(1, torch.get_num_threads()))
-    return PatchModel(name, lambda p: describe(net, p, device="cpu"), path,
-                      train_body or _body_from_meta(meta), bool(spec.binary_descriptor), mflops)
+    has_binary = any(c.binary for c in (*spec.blocks, spec.head))
+    backend = backend or ("engine" if has_binary else "torch")
+    if backend not in ("engine", "torch"):
+        raise UserError(f"unknown backend {backend!r}; valid: engine, torch")
+    if backend == "engine" and has_binary:
+        fn = _engine_describe(net, bool(spec.binary_descriptor))
+    else:
+        torch.set_num_threads(max(1, torch.get_num_threads()))
+        fn = (lambda p: describe(net, p, device="cpu"))
+    return PatchModel(name, fn, path, train_body or _body_from_meta(meta), bool(spec.binary_descriptor), mflops)
 
 
 def _model_info(name: str) -> dict:

@@ -42,6 +42,7 @@ default_conf = {
     "max_px": 3.0,             # correspondence tolerance, pixels
     "occlusion_tol": 0.01,     # relative range disagreement that means "occluded"
     "scale_tol": 0.25,         # relative scale tolerance (Brown et al. 2010)
+    "angle_tol": None,         # degrees: orientation check (not in the paper; None = off)
     "patch_size": 32,
     "border": "replicate",
     "inside_only": True,       # drop keypoints whose rotated patch would leave the image
@@ -106,7 +107,7 @@ def _pair_worker(p):
     conf = _G["conf"]
     i, j = _G["pairs"][p]
     r = match_pair(_G["kps"][i], _G["kps"][j], _G["views"][i], _G["views"][j], conf["max_px"],
-                   conf["occlusion_tol"], conf["scale_tol"])
+                   conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))
     return p, r
 
 
@@ -331,7 +332,7 @@ def _sum_stats(per_scene: list[dict]) -> dict:
         for key in tot:
             if key == "reasons":
                 for r in REASONS:
-                    tot["reasons"][r] += s["reasons"][r]
+                    tot["reasons"][r] += s["reasons"].get(r, 0)
             else:
                 tot[key] += s[key]
     return tot
@@ -432,7 +433,7 @@ def format_stats(stats: dict) -> str:
     lines = [f"keypoints: {stats['detected']} detected, {stats['keypoints']} with the whole patch "
              f"inside the image", "keypoint fate (A→B, summed over pairs):"]
     for k in REASONS:
-        lines.append(f"  {k:<15s} {r[k]:>10d}  {100 * r[k] / n:5.1f} %")
+        lines.append(f"  {k:<20s} {r.get(k, 0):>10d}  {100 * r.get(k, 0) / n:5.1f} %")
     lines += [f"pairs: {stats['pairs']} ({stats['pairs_skipped']} skipped: no valid correspondence)",
               f"track conflicts (patches dropped): {stats['track_conflict_patches']}",
               f"per-track scale mismatch (patches dropped): {stats['scale_mismatch_track']}",

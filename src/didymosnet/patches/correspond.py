@@ -18,6 +18,11 @@ both poses and classified by the first test it fails, in this order:
                    consistent orientations, and the other copies end up here;
 ``scale_mismatch`` the SIFT scale ratio η_B/η_A differs by more than ``scale_tol`` (25 %)
                    from the ground-truth ratio GSD_A/GSD_B (Brown et al. 2010);
+``orientation_mismatch`` (only with ``angle_tol``, degrees) B's detected orientation differs
+                   by more than ``angle_tol`` from A's orientation carried into B by the
+                   ground truth (:func:`predicted_angle`). Not in the paper, which checks
+                   scale only; see docs/patches.md ("Orientation check") for why our
+                   standard datasets use it;
 ``kept``           a valid correspondence.
 
 Ground sample distance: GSD = range / f (scene units per pixel, f = √(fx·fy)), the
@@ -35,7 +40,7 @@ from scipy.spatial import cKDTree
 from ..features.detect import Keypoints
 
 REASONS = ("no_depth", "outside_image", "outside_mask", "occluded", "not_found",
-           "not_bijective", "scale_mismatch", "kept")
+           "not_bijective", "scale_mismatch", "orientation_mismatch", "kept")
 
 
 @dataclass
@@ -174,8 +179,11 @@ class PairResult:
 
 
 def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px: float = 3.0,
-               occlusion_tol: float = 0.01, scale_tol: float = 0.25) -> PairResult:
-    """Ground-truth correspondences A↔B (see module docstring for the tests and their order)."""
+               occlusion_tol: float = 0.01, scale_tol: float = 0.25,
+               angle_tol: float | None = None) -> PairResult:
+    """Ground-truth correspondences A↔B (see module docstring for the tests and their order).
+
+    ``angle_tol``: degrees, or None (default, as the paper) for no orientation check."""
     na, nb = len(a.kp), len(b.kp)
     reason = np.full(na, -1, np.int64)
     reason[~a.valid] = 0
@@ -188,6 +196,7 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
     reason[live] = code_ab[live]
     cand = np.flatnonzero(reason < 0)
     ib_of = np.full(na, -1, np.int64)
+    pred_ab = np.full(na, np.nan)
     if nb and len(cand):
         pred_ab = predicted_angle(a, va, vb, uv_ab)
         j = _nearest(cKDTree(b.kp.xy), b.kp.angle, uv_ab[cand], pred_ab[cand], max_px)
@@ -213,8 +222,13 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
         est = b.kp.scale[jb] / a.kp.scale[cand]
         bad = np.abs(est / gt - 1.0) > scale_tol
         reason[cand[bad]] = 6
+    cand = np.flatnonzero(reason < 0)
+    if len(cand) and angle_tol is not None:
+        diff = np.abs(np.angle(np.exp(1j * (b.kp.angle[ib_of[cand]] - pred_ab[cand]))))
+        bad = ~(np.degrees(diff) <= angle_tol)  # NaN prediction (no range 2 px away) fails too
+        reason[cand[bad]] = 7
     keep = np.flatnonzero(reason < 0)
-    reason[keep] = 7
+    reason[keep] = 8
     for k, name in enumerate(REASONS):
         counts[name] = int(np.sum(reason == k))
     jb = ib_of[keep]

@@ -1,0 +1,75 @@
+"""The shipped pretrained weights (src/didymosnet/weights/): files, loading, budget record, and
+patch-matching quality on held-out Eros patches (tests/data/eros_sample.h5, never trained on)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from didymosnet.eval.patches import evaluate_dataset, load_patch_model
+from didymosnet.models import load_model
+from didymosnet.models.zoo import WEIGHTS_DIR, pretrained_path
+from didymosnet.patches.storage import PatchDataset
+
+SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
+SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_file_loads(name):
+    p = pretrained_path(name)
+    assert p.is_file(), f"{p} is not shipped"
+    assert p.stat().st_size < 5 * 1024 * 1024
+    blob = torch.load(p, map_location="cpu", weights_only=True)
+    assert blob["model"] == name and blob["meta"]["train_body"] == "bennu"
+    net = load_model(name, pretrained=True)
+    assert not net.training
+    x = torch.rand(3, 1, 32, 32)
+    with torch.inference_mode():
+        d = net(x)
+    assert d.shape == (3, net.spec.dim)
+    if net.spec.binary_descriptor:  # ±1 entries
+        assert torch.equal(d.abs(), torch.ones_like(d))
+    else:  # unit vectors
+        assert torch.allclose(d.norm(dim=1), torch.ones(3), atol=1e-5)
+
+
+def test_budget_record_lists_every_file():
+    rows = json.loads((WEIGHTS_DIR / "budget.json").read_text())
+    files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
+    assert sorted(r["file"] for r in rows) == files
+    for r in rows:
+        assert r["steps"] > 0 and r["patches_seen"] == r["steps"] * 1024 and r["wall_s"] > 0
+        assert (Path(__file__).parents[1] / r["config_file"]).is_file()
+    md = (WEIGHTS_DIR / "BUDGET.md").read_text()
+    assert all(f in md for f in files)
+
+
+@pytest.fixture(scope="module")
+def eros_fpr95():
+    ds = PatchDataset(SAMPLE)
+    out = {}
+    for name in ["sift", *SHIPPED]:
+        out[name] = evaluate_dataset(ds, load_patch_model(name), n_pairs=5000, seed=0)["fpr95"]
+    return out
+
+
+def test_learned_descriptors_beat_sift_on_held_out_body(eros_fpr95):
+    """The paper's ordering on a body none of the nets was trained on: every learned
+    descriptor has a lower FPR95 than SIFT on the same patches."""
+    f = eros_fpr95
+    for name in SHIPPED:
+        assert f[name] < f["sift"], f
+    assert f["didymosnet"] < 0.9 * f["sift"], f
+
+
+@pytest.mark.parametrize("name", ["didymosnet", "didymosnet_pmp"])
+def test_engine_backend_gives_torch_fpr95(name):
+    """eval patches runs nets with binary layers through the deploy engine; the FPR95 equals
+    torch eval mode's (binary descriptors are bit-identical, float ones agree to ~1e-7)."""
+    ds = PatchDataset(SAMPLE)
+    fe = evaluate_dataset(ds, load_patch_model(name, backend="engine"), n_pairs=2000)["fpr95"]
+    ft = evaluate_dataset(ds, load_patch_model(name, backend="torch"), n_pairs=2000)["fpr95"]
+    assert abs(fe - ft) <= (0.0 if name == "didymosnet_pmp" else 0.05)
