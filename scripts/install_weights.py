@@ -6,7 +6,7 @@ For each model, ``RUNS/<prefix><model>/model.pt`` (the best-validation weights t
 ``didymosnet train`` writes) is re-saved as ``src/didymosnet/weights/<model>.pt`` with
 ``train_body`` and the config file added to its metadata, and the training budget of every
 shipped file is (re)written to ``src/didymosnet/weights/BUDGET.md`` and ``budget.json``.
-Refuses files over 5 MB.
+A file over 5 MB (MiB) in float32 (HyNet) is stored in float16; one still over is refused.
 """
 
 from __future__ import annotations
@@ -31,9 +31,12 @@ def install(run: Path, model: str, body: str) -> Path:
     meta.update(train_body=body, run_dir=str(run),
                 config_file=f"configs/pretrained/{run.name}.yaml")
     out = save_weights(net.eval(), WDIR / f"{model}.pt", meta=meta)
+    if out.stat().st_size > MAX_BYTES:  # HyNet: 5.35 MB in float32
+        out = save_weights(net.eval(), out, meta=meta, half=True)
     if out.stat().st_size > MAX_BYTES:
+        size = out.stat().st_size
         out.unlink()
-        raise SystemExit(f"{out.name}: {out.stat().st_size} bytes is over the 5 MB limit")
+        raise SystemExit(f"{out.name}: {size} bytes is over the 5 MB limit even in float16")
     return out
 
 
@@ -51,7 +54,8 @@ def budget_record() -> list[dict]:
                      "epochs_planned": m.get("epochs"), "steps": m.get("steps"),
                      "patches_seen": int(m.get("steps", 0)) * 2 * int(m.get("batch_pairs", 0)),
                      "wall_s": m.get("wall_s"), "best_val_fpr95": m.get("best_val_fpr95"),
-                     "machine": m.get("machine"), "config_file": m.get("config_file")})
+                     "machine": m.get("machine"), "config_file": m.get("config_file"),
+                     "stored_dtype": m.get("stored_dtype", "float32")})
     return rows
 
 
@@ -62,10 +66,10 @@ def write_record(rows: list[dict]) -> None:
           "`bash scripts/build_standard_datasets.sh` (the Bennu patch file) then",
           "`bash scripts/train_pretrained.sh` and `python scripts/install_weights.py`.",
           "The paper trains 200 epochs on ~570k patches; these are far smaller CPU budgets.", "",
-          "| file | trained on | train patches | epochs (best of) | steps | patches seen | wall (h) | "
-          "val FPR95 % | config | sha256 |", "|---|---|---|---|---|---|---|---|---|---|"]
+          "| file | dtype | trained on | train patches | epochs (best of) | steps | patches seen | wall (h) | "
+          "val FPR95 % | config | sha256 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append(f"| {r['file']} | {r['train_body']} | {r['train_patches']} | {r['epochs_done']} "
+        md.append(f"| {r['file']} | {r['stored_dtype']} | {r['train_body']} | {r['train_patches']} | {r['epochs_done']} "
                   f"({r['epochs_planned']}) | {r['steps']} | {r['patches_seen']} | "
                   f"{(r['wall_s'] or 0) / 3600:.2f} | {r['best_val_fpr95']:.2f} | {r['config_file']} | "
                   f"{r['sha256'][:16]} |")

@@ -1,5 +1,6 @@
 """Evaluation metrics on hand-computed cases: P/R/A, pose error, RANSAC failure, SIFT-on-patches FPR95."""
 
+import json
 import numpy as np
 import pytest
 
@@ -152,3 +153,23 @@ def test_learned_model_without_weights_is_unavailable(tmp_path):
     assert [r["model"] for r in res["results"]] == ["sift"]
     assert res["unavailable"][0]["model"] == "didymosnet" and not res["unavailable"][0]["available"]
     assert "n/a" in ep.format_table(res)
+
+
+def test_dataset_body_of_merged_file_and_cross_body_skip(tmp_path):
+    """A file merged from several scenes of one body stores the body once per scene; it is
+    still that body, so a model trained on it is skipped there (cross-body protocol)."""
+    import h5py
+    from synthpatches import make_patch_file
+
+    from didymosnet.models import build_model, save_weights
+    from didymosnet.patches import PatchDataset
+
+    path = make_patch_file(tmp_path / "bennu_x.h5", n_tracks=40, per_track=2, seed=3)
+    with h5py.File(path, "a") as f:
+        f.attrs["bodies"] = json.dumps(["bennu", "bennu", "bennu"])
+    with PatchDataset(path) as ds:
+        assert ep.dataset_body(ds) == "bennu"
+    w = save_weights(build_model("didymosnet").eval(), tmp_path / "didymosnet.pt", meta={"train_body": "bennu"})
+    res = ep.evaluate_patches([path], ["sift", "didymosnet"], weights_dir=w.parent, n_pairs=50)
+    assert [r["model"] for r in res["results"]] == ["sift"]
+    assert res["skipped"][0]["reason"] == "trained on bennu"

@@ -137,3 +137,21 @@ def test_state_dict_mismatch_is_an_error(tmp_path):
     torch.save(blob, tmp_path / "partial.pt")
     with pytest.raises(UserError, match="do not fit"):
         load_weights(build_model("didymosnet"), tmp_path / "partial.pt")
+
+
+def test_weights_half_round_trip(tmp_path):
+    """save_weights(half=True) stores float16 (about half the bytes) and loads into the float32 model."""
+    from didymosnet.models import build_model, load_weights, save_weights
+
+    torch.manual_seed(0)
+    net = build_model("didymosnet").eval()
+    full = save_weights(net, tmp_path / "f.pt")
+    half = save_weights(net, tmp_path / "h.pt", meta={"a": 1}, half=True)
+    assert half.stat().st_size < 0.6 * full.stat().st_size
+    other = build_model("didymosnet")
+    meta = load_weights(other, half)
+    assert meta["stored_dtype"] == "float16" and meta["a"] == 1
+    for (k, v), w in zip(net.state_dict().items(), other.state_dict().values()):
+        assert w.dtype == v.dtype
+        if v.is_floating_point():
+            assert torch.equal(w, v.half().to(v.dtype)), k

@@ -12,7 +12,7 @@ data:
 train:
   epochs: 12
   batch_pairs: 512
-  lr: 0.01
+  lr: 0.001   # 0.01 (paper) collapsed: val FPR95 100 % after 2 epochs (docs/training.md)
   seed: 0
   threads: 1
   compile: true

@@ -108,7 +108,7 @@ def dataset_body(ds) -> str:
                 b = [b]
         b = [x.decode() if isinstance(x, bytes) else str(x) for x in np.atleast_1d(b)]
         if len(b):
-            return "+".join(b)
+            return "+".join(dict.fromkeys(b))  # one entry per scene: a merged file repeats its body
     return ds.path.name.split("_")[0]
 
 

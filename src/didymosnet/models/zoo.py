@@ -95,10 +95,16 @@ def _state_checksum(state_dict: dict) -> str:
     return h.hexdigest()
 
 
-def save_weights(model: DescriptorNet, path, meta: dict | None = None) -> Path:
-    """Write a versioned, checksummed weights file atomically (tmp + rename)."""
+def save_weights(model: DescriptorNet, path, meta: dict | None = None, half: bool = False) -> Path:
+    """Write a versioned, checksummed weights file atomically (tmp + rename).
+
+    ``half``: store floating-point tensors as float16 (half the size; :func:`load_weights`
+    casts them back into the float32 model)."""
     path = Path(path)
     sd = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    if half:
+        sd = {k: v.half() if v.is_floating_point() else v for k, v in sd.items()}
+        meta = {**(meta or {}), "stored_dtype": "float16"}
     blob = {"format": WEIGHTS_FORMAT, "version": WEIGHTS_VERSION, "model": model.name,
             "state_dict": sd, "checksum": _state_checksum(sd), "meta": dict(meta or {})}
     path.parent.mkdir(parents=True, exist_ok=True)
