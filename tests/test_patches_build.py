@@ -273,3 +273,10 @@ def test_orientation_check(scenes):
         n_kept += on.counts["kept"]
         n_rej += on.counts["orientation_mismatch"]
     assert n_kept > 30 and n_rej > 0
+
+
+def test_bad_angle_tol():
+    for bad in (-5.0, 200.0, float("nan")):
+        with pytest.raises(UserError, match="angle_tol"):
+            build_mod.resolve_conf({"angle_tol": bad})
+    assert build_mod.resolve_conf({"angle_tol": 30})["angle_tol"] == 30

@@ -61,6 +61,9 @@ def resolve_conf(conf: dict | None = None, **overrides) -> dict:
             out[k] = v
     if out["detector"] not in ("sift", "fast"):
         raise UserError(f"detector must be 'sift' or 'fast', got {out['detector']!r}")
+    a = out["angle_tol"]
+    if a is not None and not (np.isfinite(a) and 0 <= a <= 180):
+        raise UserError(f"angle_tol must be between 0 and 180 degrees (or None for no check), got {a}")
     return out
 
 
