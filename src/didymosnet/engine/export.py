@@ -164,6 +164,17 @@ def export_model(model, out) -> Path:
     return fmt.write(out, header, tensors)
 
 
+def to_engine(model, **conf):
+    """An :class:`~didymosnet.engine.runtime.Engine` for ``model`` (eval mode), through a temporary
+    ``.dnet`` file, so it runs exactly what a deployed file would; ``conf``: Engine options."""
+    import tempfile
+
+    from .runtime import Engine
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return Engine.load(export_model(model, Path(tmp) / f"{model.name}.dnet"), **conf)
+
+
 def export(name: str, out, weights=None) -> Path:
     """Export zoo model ``name`` with ``weights`` (a weights file; None → random init, with a warning)."""
     from ..models import build_model, load_model

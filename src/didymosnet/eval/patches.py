@@ -116,13 +116,10 @@ def _engine_describe(net, binary: bool):
     """describe(patches) through the bit-packed engine (all cores): float (N, D) unit vectors, or
     ±1 float (N, D) for binary descriptors (bit-identical to torch eval mode, tests/test_engine_*)."""
     import os
-    import tempfile
 
-    from ..engine.export import export_model
-    from ..engine.runtime import Engine
+    from ..engine.export import to_engine
 
-    with tempfile.TemporaryDirectory() as tmp:
-        eng = Engine.load(export_model(net, Path(tmp) / f"{net.name}.dnet"), threads=os.cpu_count() or 1)
+    eng = to_engine(net, threads=os.cpu_count() or 1)
     if not binary:
         return eng.describe
     return lambda p: np.unpackbits(eng.describe(p), axis=1).astype(np.float32) * 2.0 - 1.0

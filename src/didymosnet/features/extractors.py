@@ -22,7 +22,6 @@ float32 (unit L2) or (N, 32) uint8 bit-packed (OpenCV ``NORM_HAMMING``).
 from __future__ import annotations
 
 import hashlib
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -185,13 +184,10 @@ class PatchNet(Extractor):
         self.backend = backend
         self._engine = None
         if backend == "engine":
-            from ..engine.export import export_model
-            from ..engine.runtime import Engine
+            from ..engine.export import to_engine
 
-            with tempfile.TemporaryDirectory() as tmp:
-                path = export_model(self.net, Path(tmp) / f"{model}.dnet")
-                kw = {"threads": int(self.conf["threads"])} if self.conf["threads"] else {}
-                self._engine = Engine.load(path, **kw)
+            kw = {"threads": int(self.conf["threads"])} if self.conf["threads"] else {}
+            self._engine = to_engine(self.net, **kw)
 
     @property
     def version(self) -> str:
