@@ -216,3 +216,15 @@ def test_empty_and_bad_input(tmp_path):
         eng.describe(np.zeros((4, 32, 32), np.float32))
     with pytest.raises(ValueError, match="numpy"):
         eng.describe([[0] * 32] * 32)
+
+
+def test_float_tail_blocks(tmp_path):
+    """The float tail runs in blocks of ``tail_block`` patches; the block size changes nothing
+    but BLAS rounding (a partial last block included)."""
+    model = nontrivial("didymosnet", seed=5)
+    p = realistic_patches(130, seed=4)
+    whole = _engine(model, tmp_path, tail_block=10 ** 6).describe(p)
+    blocked = _engine(model, tmp_path, tail_block=32).describe(p)
+    assert blocked.shape == whole.shape == (130, 128)
+    np.testing.assert_allclose(blocked, whole, atol=1e-5)
+    np.testing.assert_allclose(_engine(model, tmp_path, tail_block=32).describe(p[129:]), whole[129:], atol=1e-5)

@@ -14,9 +14,12 @@ def test_tsum_matches_torch_sum(n):
     rng = np.random.default_rng(n)
     x = (rng.standard_normal((200, n)) * 3 + 1).astype(np.float32) ** 2
     lev = np.zeros(128, np.float32)
-    ours = np.array([K.tsum(row, 0, n, lev) for row in x], np.float32)
+    ours = np.array([K.tsum(row, 0, n, lev, False) for row in x], np.float32)
     ref = torch.from_numpy(x).sum(dim=1).numpy()
     np.testing.assert_array_equal(ours, ref)
+    y = np.sqrt(x) * np.where(rng.random(x.shape) < 0.5, -1, 1).astype(np.float32)
+    sq = np.array([K.tsum(row, 0, n, lev, True) for row in y], np.float32)  # squares on the fly
+    np.testing.assert_array_equal(sq, torch.from_numpy(y).pow(2).sum(dim=1).numpy())
     naive = x.astype(np.float64).sum(1).astype(np.float32)
     assert n < 16 or (ours != naive).any()  # the order matters: the test can fail
 
@@ -33,21 +36,66 @@ def test_gemm_uses_vector_popcount():
     from numba import njit
 
     f = njit(K._xnor_gemm.py_func, error_model="numpy")  # uncached copy, so the asm is inspectable
-    rows = np.zeros(64 * 5, np.uint64)
+    rows = np.zeros(64 * 9, np.uint32)
     z = np.zeros(32 * 64, np.float32)
-    f(rows, np.zeros(32 * 5, np.uint64), 64, 5, 32, 320, np.zeros(64, np.uint64), z, np.zeros(160, np.float32),
-      z.copy(), True)
+    f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32),
+      True)
     asm = "\n".join(f.inspect_asm().values())
-    assert re.search(r"vpopcntq\s+%[yz]mm", asm)
-    np.testing.assert_array_equal(z[:64], 320)  # all-zero bits agree everywhere: dot = K
+    assert re.search(r"vpopcntd\s+%[yz]mm", asm)  # 32-bit lanes, not widened to 64
+    np.testing.assert_array_equal(z[:64], 288)  # all-zero bits agree everywhere: dot = K
+
+
+def test_gemm_matches_numpy():
+    rng = np.random.default_rng(3)
+    P, kw, cout = 50, 9, 37  # a channel count that is not a multiple of 4 runs the remainder loop
+    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    z = np.zeros(cout * P, np.float32)
+    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, z, False)
+    rb = np.unpackbits(rows.reshape(kw, P).T.copy().view(np.uint8), axis=1).astype(np.int64) * 2 - 1
+    wb = np.unpackbits(wt.reshape(cout, kw).view(np.uint8), axis=1).astype(np.int64) * 2 - 1
+    np.testing.assert_array_equal(z.reshape(cout, P), (wb @ rb.T).astype(np.float32))
+
+
+@pytest.mark.skipif(not _has_vpopcntdq(), reason="CPU lacks AVX-512 VPOPCNTDQ")
+def test_tsum_is_vectorised():
+    from numba import njit
+
+    f = njit(K.tsum.py_func, error_model="numpy")
+    x = np.ones(1024, np.float32)
+    assert f(x, 0, 1024, np.zeros(128, np.float32), False) == 1024
+    assert re.search(r"vaddps\s.*%[yz]mm", "\n".join(f.inspect_asm().values()))
 
 
 def test_popcount_scalar():
     from numba import njit
 
+    from didymosnet.features.match import popcount64
+
     @njit
     def pc(x):
-        return K.popcount64(x)
+        return popcount64(x)
+
+    @njit
+    def pc32(a, b):
+        return K.popcount32(a ^ b)  # numba types uint32 ^ uint32 as 64-bit: the low 32 bits count
 
     for v in (0, 1, 0xFFFFFFFFFFFFFFFF, 0x8000000000000001, 123456789):
         assert pc(np.uint64(v)) == bin(v).count("1")
+    for a, b in ((0, 0xFFFFFFFF), (0x80000001, 1), (123456789, 987654321)):
+        assert pc32(np.uint32(a), np.uint32(b)) == bin(a ^ b).count("1")
+
+
+@pytest.mark.parametrize("P", [1, 4, 16])
+def test_small_gemm_matches_gemm(P):
+    rng = np.random.default_rng(P)
+    kw, cout = 16, 130
+    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    bias = rng.standard_normal(cout).astype(np.float32)
+    a, b = np.zeros(cout * P, np.float32), np.zeros(cout * P, np.float32)
+    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), a, bias, True)
+    wtt = np.ascontiguousarray(wt.reshape(cout, kw).T).reshape(-1)
+    K._xnor_gemm_small(rows, wtt, P, kw, cout, kw * 32, np.zeros(cout, np.uint32), b, bias, True)
+    np.testing.assert_array_equal(a, b)
+    assert len(np.unique(a)) > 10

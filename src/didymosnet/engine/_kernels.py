@@ -1,11 +1,11 @@
 """numba kernels of the engine: popcount/FMA intrinsics, the torch-order sum, the per-patch pipeline.
 
 Bit conventions inside the engine: activation bit 1 = +1 (sign(0) = +1), channel c of a
-pixel lives in uint32 word c // 32, bit c % 32 (LSB first); a pixel's words are
-contiguous, pixels row-major (H, W, C/32). The im2col row of one output pixel is the
-concatenation of the k·k taps' words (k_h, k_w order), zero-padded to an even number of
-uint32 words and read as uint64 (little-endian pairs). Binary weights use the same layout,
-so popcount(a XOR w) counts disagreements and the ±1 dot product is K − 2·popcount.
+pixel lives in uint32 word c // 32, bit c % 32 (LSB first); activations are word planes
+(C/32, H, W), row-major. The transposed im2col holds, for each tap/word j = (k_h·k + k_w)·
+C/32 + c, the words of every output pixel contiguously (rows[j, p]); binary weights are
+(C_out, k·k·C/32) uint32 words in the same j order, so popcount(a XOR w) counts
+disagreements and the ±1 dot product is K − 2·popcount.
 Padding of the binarised input is +1 (all-ones words), as in :class:`BinaryConv2d`.
 
 Float arithmetic is float32 in the order torch uses in eval mode (so sign decisions match
@@ -18,18 +18,38 @@ torch's AVX2 cascade sum (:func:`tsum`).
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange, types
 from numba.extending import intrinsic
 
-from ..features.match import popcount64  # noqa: F401  (hardware popcount, shared with the matcher)
-
 # Layer-table columns (int64) of a binary conv layer.
-(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW64, T_WOFF, T_FOFF, T_SCAL, T_MODE,
- T_NPAD, T_KK) = range(15)
-N_COLS = 15
+(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE,
+ T_NPAD, T_KK, T_WTOFF) = range(16)
+N_COLS = 16
+SMALL_P = 16  # layers with at most this many output pixels use the channel-vectorised GEMM
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
 PATCH = 32  # compile-time constant: fixed trip counts let LLVM vectorise the first conv
+# Per-thread scratch sizes of run_trunk (elements); Engine checks every layer fits at load time.
+A_MAX = 34 * 34 * 8  # padded activation word planes
+ROWS_MAX = 1024 * 36  # transposed im2col words (kw · P)
+ACC_MAX = 4 * 1024  # popcount accumulators (4·P, or C_out for the small-P GEMM)
+Z_MAX = 32 * 1024 * 8  # float conv outputs (C_out · P)
+
+
+@intrinsic
+def popcount32(typingctx, x):
+    """Hardware popcount of the low 32 bits of an integer (``llvm.ctpop.i32``; vpopcntd when
+    vectorised). numba widens ``uint32 ^ uint32`` to 64 bits; the truncation lets LLVM keep
+    the XOR in 32-bit lanes."""
+    if isinstance(x, types.Integer) and x.bitwidth in (32, 64):
+        def codegen(context, builder, sig, args):
+            v = args[0]
+            if v.type.width != 32:
+                v = builder.trunc(v, ir.IntType(32))
+            return builder.ctpop(v)
+        return types.uint32(x), codegen
+    return None
 
 
 @intrinsic
@@ -42,49 +62,99 @@ def fma32(typingctx, a, b, c):
     return None
 
 
+def _vec_add_codegen(square: bool):
+    def codegen(context, builder, sig, args):
+        vt = ir.VectorType(ir.FloatType(), 32)
+        d = context.make_array(sig.args[0])(context, builder, args[0]).data
+        s = context.make_array(sig.args[2])(context, builder, args[2]).data
+        dp = builder.gep(d, [context.cast(builder, args[1], sig.args[1], types.intp)])
+        sp = builder.gep(s, [context.cast(builder, args[3], sig.args[3], types.intp)])
+        dv = builder.bitcast(dp, vt.as_pointer())
+        a = builder.load(dv, align=4)
+        b = builder.load(builder.bitcast(sp, vt.as_pointer()), align=4)
+        if square:
+            b = builder.fmul(b, b)  # no fast-math flags: rounded, never contracted into an FMA
+        builder.store(builder.fadd(a, b), dv, align=4)
+        return context.get_dummy_value()
+    return codegen
+
+
+def _vec_add_typer(dst, doff, src, soff):
+    ok = all(isinstance(a, types.Array) and a.dtype == types.float32 for a in (dst, src))
+    if not ok or not isinstance(doff, types.Integer) or not isinstance(soff, types.Integer):
+        return None
+    return types.void(dst, doff, src, soff)
+
+
+@intrinsic
+def vadd32(typingctx, dst, doff, src, soff):
+    """dst[doff:doff+32] += src[soff:soff+32] for float32 arrays, as one <32 x float> add
+    (lane-wise, so each element gets exactly the scalar addition). The caller keeps both
+    ranges in bounds and disjoint. An explicit vector because LLVM cannot prove the two
+    arrays distinct and leaves the unrolled element loop scalar (``benchmarks/engine_gemm.py``)."""
+    sig = _vec_add_typer(dst, doff, src, soff)
+    return None if sig is None else (sig, _vec_add_codegen(False))
+
+
+@intrinsic
+def vsqadd32(typingctx, dst, doff, src, soff):
+    """dst[doff:doff+32] += src[soff:soff+32]² (each square rounded to float32, then added)."""
+    sig = _vec_add_typer(dst, doff, src, soff)
+    return None if sig is None else (sig, _vec_add_codegen(True))
+
+
 @njit(cache=True, error_model="numpy")
-def tsum(x, off, n, lev):
-    """float32 sum of x[off:off+n] in the order of torch's CPU cascade sum (8 float lanes,
-    4-way ILP, 16-step level cascade) — bit-identical to ``torch.sum`` over a contiguous
-    row on an AVX2/AVX-512 build (verified in tests). ``lev``: (128,) f4 scratch, laid out
-    [level j (4)][accumulator k (4)][lane (8)], so each step is one 32-float vector add."""
+def tsum(x, off, n, lev, square):
+    """float32 sum of x[off:off+n] (of its squares, each rounded to float32, if ``square``) in
+    the order of torch's CPU cascade sum (8 float lanes, 4-way ILP, 16-step level cascade) —
+    bit-identical to ``torch.sum`` over a contiguous row (of ``x * x``) on an AVX2/AVX-512
+    build (verified in tests). ``lev``: (128,) f4 scratch, laid out [level j (4)][accumulator
+    k (4)][lane (8)], so each step is one 32-float vector add."""
     L = 8
     zero = F32(0.0)
     if n < L:
         s = zero
         for i in range(n):
-            s = s + x[off + i]
+            v = x[off + i]
+            s = s + (v * v if square else v)
         return s
-    lev[:] = zero
     nv = n // L
     ilp = nv // 4
+    cascade = ilp >= 16  # else levels 1-3 stay zero: adding them is exact, so skip it
+    if cascade:
+        lev[:] = zero
+    else:
+        lev[:32] = zero
     i = 0
     while i + 16 <= ilp:
         for j in range(16):
-            base = off + (i + j) * 32
-            for t in range(32):
-                lev[t] = lev[t] + x[base + t]
+            if square:
+                vsqadd32(lev, 0, x, off + (i + j) * 32)
+            else:
+                vadd32(lev, 0, x, off + (i + j) * 32)
         i += 16  # torch advances before the cascade test
         for j in range(1, 4):
-            for t in range(32):
-                lev[j * 32 + t] = lev[j * 32 + t] + lev[(j - 1) * 32 + t]
-                lev[(j - 1) * 32 + t] = zero
+            vadd32(lev, j * 32, lev, (j - 1) * 32)
+            lev[(j - 1) * 32:j * 32] = zero
             if (i & (15 << (j * 4))) != 0:
                 break
     while i < ilp:
-        base = off + i * 32
-        for t in range(32):
-            lev[t] = lev[t] + x[base + t]
+        if square:
+            vsqadd32(lev, 0, x, off + i * 32)
+        else:
+            vadd32(lev, 0, x, off + i * 32)
         i += 1
-    for j in range(1, 4):
-        for t in range(32):
-            lev[t] = lev[t] + lev[j * 32 + t]
+    if cascade:
+        for j in range(1, 4):
+            vadd32(lev, 0, lev, j * 32)
     for v in range(ilp * 4, nv):
         for ln in range(L):
-            lev[ln] = lev[ln] + x[off + v * L + ln]
+            e = x[off + v * L + ln]
+            lev[ln] = lev[ln] + (e * e if square else e)
     s = zero
     for t in range(nv * L, n):
-        s = s + x[off + t]
+        e = x[off + t]
+        s = s + (e * e if square else e)
     for ln in range(L):
         p = ((lev[ln] + lev[8 + ln]) + lev[16 + ln]) + lev[24 + ln]
         s = s + p
@@ -92,29 +162,30 @@ def tsum(x, off, n, lev):
 
 
 @njit(cache=True, error_model="numpy")
-def _frn_rsqrt(z, sq, off, n, eps, lev):
-    """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order); sq: scratch."""
-    for i in range(n):
-        v = z[off + i]
-        sq[i] = v * v
-    nu2 = tsum(sq, 0, n, lev) / F32(n)
+def _frn_rsqrt(z, off, n, eps, lev):
+    """rsqrt(ν² + ε) with ν² = tsum(z²)/n over z[off:off+n] (float32, torch order)."""
+    nu2 = tsum(z, off, n, lev, True) / F32(n)
     return F32(1.0) / np.sqrt(nu2 + eps)
 
 
 @njit(cache=True, error_model="numpy")
-def _fill_border(a, hp, wp, cw, pad, value):
-    for y in range(hp):
-        for x in range(wp):
-            if y < pad or x < pad or y >= hp - pad or x >= wp - pad:
-                for c in range(cw):
-                    a[(y * wp + x) * cw + c] = value
+def _fill_border(a, wp, cw, pad, value):
+    """Set the ``pad``-wide border of each of the ``cw`` (wp, wp) word planes of ``a`` to ``value``."""
+    for c in range(cw):
+        o = c * wp * wp
+        for y in range(wp):
+            r = o + y * wp
+            if y < pad or y >= wp - pad:
+                for x in range(wp):
+                    a[r + x] = value
             else:
-                for c in range(cw):
-                    a[(y * wp + x) * cw + c] = 0
+                for x in range(pad):
+                    a[r + x] = value
+                    a[r + wp - 1 - x] = value
 
 
 @njit(cache=True, error_model="numpy")
-def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
+def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
     """Input FRN(1) → FP conv 1→C 3×3 (pad 1) → FRN → TLU → bits into ``a_out``.
 
     ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
@@ -126,7 +197,7 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
     # input: u8 / 255 (true division, as torch), FRN(1)
     for i in range(n):
         z[i] = F32(img.flat[i]) / F32(255.0)
-    r = _frn_rsqrt(z, sq, 0, n, f0[2], lev)
+    r = _frn_rsqrt(z, 0, n, f0[2], lev)
     hp = H + 2
     xpad[:hp * hp] = F32(0.0)
     for y in range(H):
@@ -144,14 +215,12 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, sq, lev, words):
                     for kw in range(3):
                         acc = fma32(xpad[(y + kh) * hp + kw + x], w[kh * 3 + kw], acc)
                 z[o + x] = acc + b
-    for i in range(C * n):
-        sq[i] = z[i] * z[i]
-    _frn_tlu_out(z, sq, fb, C, H, a_out, npad, MODE_BITS, xpad, lev, words)
+    _frn_tlu_out(z, fb, C, H, a_out, npad, MODE_BITS, xpad, lev, words)
 
 
 @njit(cache=True, error_model="numpy")
-def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
-    """FRN + TLU of z (C, H·H) f4 given sq = z² (C, H·H); sign bits into a_out (mode 0,
+def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, lev, words):
+    """FRN + TLU of z (C, H·H) f4; sign bits into a_out (mode 0,
     with a +1 border of ``npad``) or the TLU output into fout (C, H, H) (mode 1).
 
     fb = [bias C | γ C | β C | ε C | τ C]; per channel t = max(γ·(z·r) + β, τ),
@@ -159,7 +228,7 @@ def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
     n = H * H
     r = np.empty(C, np.float32)
     for c in range(C):
-        nu2 = tsum(sq, c * n, n, lev) / F32(n)
+        nu2 = tsum(z, c * n, n, lev, True) / F32(n)
         r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
     g = fb[C:2 * C]
     be = fb[2 * C:3 * C]
@@ -173,7 +242,7 @@ def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
         return
     wp = H + 2 * npad
     cw = C // 32
-    _fill_border(a_out, wp, wp, cw, npad, np.uint32(0xFFFFFFFF))
+    _fill_border(a_out, wp, cw, npad, np.uint32(0xFFFFFFFF))
     for wi in range(cw):
         words[:n] = 0
         for b in range(32):  # one vectorised pass per channel: bit b of every pixel's word
@@ -183,96 +252,124 @@ def _frn_tlu_out(z, sq, fb, C, H, a_out, npad, mode, fout, lev, words):
             sh = np.uint32(b)
             for i in range(n):
                 t = max(gc * (z[o + i] * rc) + bc, tc)
-                words[i] |= np.uint32(t >= F32(0.0)) << sh
+                words[i] = np.uint32(words[i] | (np.uint32(t >= F32(0.0)) << sh))  # keeps 32-bit lanes
+        o = wi * wp * wp + npad * wp + npad
         for y in range(H):
             for x in range(H):
-                a_out[((y + npad) * wp + x + npad) * cw + wi] = words[y * H + x]
+                a_out[o + y * wp + x] = words[y * H + x]
 
 
 @njit(cache=True, error_model="numpy")
-def _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64):
-    """Taps' words of each output pixel p into the transposed im2col rows64[w, p]
-    (uint64 word w of pixel p's row = uint32 words 2w, 2w+1; a missing last half is 0)."""
+def _im2col_t(a_in, rows, hin_p, cw, k, s, hout):
+    """Transposed im2col of planar bit words: rows[j, p] = the word of tap/word j
+    (j = (k_h·k + k_w)·cw + c) under output pixel p. For stride 1 every (j, output row)
+    is a contiguous copy."""
     P = hout * hout
-    for oy in range(hout):
-        for ox in range(hout):
-            p = oy * hout + ox
-            j = 0
-            for kh in range(k):
-                for kw in range(k):
-                    src = ((oy * s + kh) * hin_p + ox * s + kw) * cw
-                    for c in range(cw):
-                        rows32[((j >> 1) * P + p) * 2 + (j & 1)] = a_in[src + c]
-                        j += 1
-            if j & 1:
-                rows32[((j >> 1) * P + p) * 2 + 1] = 0
+    plane = hin_p * hin_p
+    j = 0
+    for kh in range(k):
+        for kw in range(k):
+            for c in range(cw):
+                src = c * plane + kh * hin_p + kw
+                dst = j * P
+                for oy in range(hout):
+                    sr = src + oy * s * hin_p
+                    dr = dst + oy * hout
+                    if s == 1:
+                        for ox in range(hout):
+                            rows[dr + ox] = a_in[sr + ox]
+                    else:
+                        for ox in range(hout):
+                            rows[dr + ox] = a_in[sr + ox * s]
+                j += 1
 
 
 @njit(cache=True, error_model="numpy")
-def _xnor_gemm(rows, wt, P, kw64, cout, kk, acc, z, bias, sq, epi):
+def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
     """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product;
-    with ``epi`` also + bias[co] (one float32 rounding, as torch) and sq = z².
+    with ``epi`` also + bias[co] (one float32 rounding, as torch).
 
-    rows (kw64, P) uint64 (transposed im2col), wt (C_out, kw64) uint64; acc ≥ 4·P uint64.
+    rows (kw, P) uint32 (transposed im2col), wt (C_out, kw) uint32; acc ≥ 4·P uint32.
     Four output channels per pass: each row word is loaded once for four popcounts, and the
-    inner loop runs over output pixels with the weight words broadcast (vectorised to
-    vpopcntq). 1.1–1.9× the one-channel loop here (benchmarks/engine_gemm.py)."""
+    inner loop runs over output pixels with the weight words broadcast, so LLVM vectorises it
+    to vpopcntd on 32-bit lanes (the explicit uint32 casts keep numba from widening them to 64
+    bits). Measured against 64-bit words, pixel tiles and register blocking in
+    ``benchmarks/engine_gemm.py``."""
     c4 = cout - cout % 4
     for co in range(0, c4, 4):
         acc[:4 * P] = 0
-        w0 = co * kw64
-        for w in range(kw64):
-            v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw64 + w], wt[w0 + 2 * kw64 + w], wt[w0 + 3 * kw64 + w]
+        w0 = co * kw
+        for w in range(kw):
+            v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
             o = w * P
             for p in range(P):
                 r = rows[o + p]
-                acc[p] += popcount64(r ^ v0)
-                acc[P + p] += popcount64(r ^ v1)
-                acc[2 * P + p] += popcount64(r ^ v2)
-                acc[3 * P + p] += popcount64(r ^ v3)
-        _gemm_out(acc, co, 4, P, kk, z, bias, sq, epi)
+                acc[p] = np.uint32(acc[p] + popcount32(r ^ v0))
+                acc[P + p] = np.uint32(acc[P + p] + popcount32(r ^ v1))
+                acc[2 * P + p] = np.uint32(acc[2 * P + p] + popcount32(r ^ v2))
+                acc[3 * P + p] = np.uint32(acc[3 * P + p] + popcount32(r ^ v3))
+        _gemm_out(acc, co, 4, P, kk, z, bias, epi)
     for co in range(c4, cout):
         acc[:P] = 0
-        for w in range(kw64):
-            wv = wt[co * kw64 + w]
+        for w in range(kw):
+            wv = wt[co * kw + w]
             o = w * P
             for p in range(P):
-                acc[p] += popcount64(rows[o + p] ^ wv)
-        _gemm_out(acc, co, 1, P, kk, z, bias, sq, epi)
+                acc[p] = np.uint32(acc[p] + popcount32(rows[o + p] ^ wv))
+        _gemm_out(acc, co, 1, P, kk, z, bias, epi)
 
 
 @njit(cache=True, error_model="numpy")
-def _gemm_out(acc, co, m, P, kk, z, bias, sq, epi):
-    """Epilogue of ``m`` output channels from co: popcounts → ±1 dot products (+ bias, z²)."""
+def _xnor_gemm_small(rows, wtt, P, kw, cout, kk, acc, z, bias, epi):
+    """:func:`_xnor_gemm` for layers with few output pixels (the 2×2 convs: P = 16, 4, 1),
+    vectorised over output channels instead: wtt (kw, C_out) uint32 is the transposed
+    weight matrix; acc ≥ C_out uint32. Same z (C_out, P) and the same float32 rounding."""
+    for p in range(P):
+        acc[:cout] = 0
+        for w in range(kw):
+            r = rows[w * P + p]
+            o = w * cout
+            for co in range(cout):
+                acc[co] = np.uint32(acc[co] + popcount32(r ^ wtt[o + co]))
+        for co in range(cout):
+            v = F32(kk - 2 * np.int64(acc[co]))
+            z[co * P + p] = v + bias[co] if epi else v
+
+
+@njit(cache=True, error_model="numpy")
+def _gemm_out(acc, co, m, P, kk, z, bias, epi):
+    """Epilogue of ``m`` output channels from co: popcounts → ±1 dot products (+ bias)."""
     for j in range(m):
         o = (co + j) * P
         a = j * P
         if epi:
             b = bias[co + j]
             for p in range(P):
-                v = F32(kk - 2 * np.int64(acc[a + p])) + b
-                z[o + p] = v
-                sq[o + p] = v * v
+                z[o + p] = F32(kk - 2 * np.int64(acc[a + p])) + b
         else:
             for p in range(P):
                 z[o + p] = F32(kk - 2 * np.int64(acc[a + p]))
 
 
 @njit(cache=True, error_model="numpy")
-def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_out, lev, words):
+def _binary_layer(tab, a_in, a_out, wbits, fpar, rows, acc, z, fout, head_out, lev, words):
     """One binary conv → (FRN → TLU → bits | floats) or → head threshold bits."""
     cout, k, s = tab[T_COUT], tab[T_K], tab[T_S]
     hin_p = tab[T_HIN] + 2 * tab[T_PAD]
-    hout, cw, kw64 = tab[T_HOUT], tab[T_CW], tab[T_KW64]
+    hout, cw, kw = tab[T_HOUT], tab[T_CW], tab[T_KW]
     P = hout * hout
-    _im2col_t(a_in, rows32, hin_p, cw, k, s, hout, kw64)
-    rows = rows32[:P * 2 * kw64].view(np.uint64)
-    wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw64 * cout]
+    _im2col_t(a_in, rows, hin_p, cw, k, s, hout)
+    wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw * cout]
     fo = tab[T_FOFF]
     mode = tab[T_MODE]
     scal = tab[T_SCAL]
     fb = fpar[fo:]
-    _xnor_gemm(rows, wt, P, kw64, cout, tab[T_KK], acc, z, fb, sq, mode != MODE_HEAD and scal == 0)
+    epi = mode != MODE_HEAD and scal == 0
+    if tab[T_WTOFF] >= 0:
+        wtt = wbits[tab[T_WTOFF]:tab[T_WTOFF] + kw * cout]
+        _xnor_gemm_small(rows, wtt, P, kw, cout, tab[T_KK], acc, z, fb, epi)
+    else:
+        _xnor_gemm(rows, wt, P, kw, cout, tab[T_KK], acc, z, fb, epi)
     if mode == MODE_HEAD:  # bit = s >= thr (pol 1) or s <= thr (pol -1); packbits order
         for c in range(cout):
             thr = fpar[fo + c]
@@ -292,39 +389,35 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows32, acc, z, sq, fout, head_
                 if scal == 2:
                     v = v * fpar[so + cout + p // hout]
                     v = v * fpar[so + cout + hout + p % hout]
-                v = v + b
-                z[o + p] = v
-                sq[o + p] = v * v
-    _frn_tlu_out(z, sq, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, lev, words)
+                z[o + p] = v + b
+    _frn_tlu_out(z, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, lev, words)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, chunk):
     """The binary part of the net for each patch (parallel over chunks of patches).
 
-    imgs (N, 32, 32) uint8; tabs (L, N_COLS) int64 binary-layer table; wbits uint64 (all
-    binary weights, each layer (C_out, kw64)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
+    imgs (N, 32, 32) uint8; tabs (L, N_COLS) int64 binary-layer table; wbits uint32 (all
+    binary weights, each layer (C_out, kw)); fpar f4 per-layer [bias|γ|β|ε|τ|scales], or
     [thr|pol] of a binary head (integers, exact in float32).
     out_float (N, H·W·C) f4 (channels last) for a float tail, or out_bits (N, D/8) uint8 for a binary head.
     """
     N = imgs.shape[0]
     L = tabs.shape[0]
     nchunks = (N + chunk - 1) // chunk
-    amax = 34 * 34 * 8
     for ci in prange(nchunks):
-        a0 = np.empty(amax, np.uint32)
-        a1 = np.empty(amax, np.uint32)
-        rows32 = np.empty(1024 * 64, np.uint32)
-        acc = np.empty(4 * 1024, np.uint64)
-        z = np.empty(32 * 1024 * 8, np.float32)
-        sq = np.empty(32 * 1024 * 8, np.float32)
+        a0 = np.empty(A_MAX, np.uint32)
+        a1 = np.empty(A_MAX, np.uint32)
+        rows = np.empty(ROWS_MAX, np.uint32)
+        acc = np.empty(ACC_MAX, np.uint32)
+        z = np.empty(Z_MAX, np.float32)
         xpad = np.empty(34 * 34, np.float32)
         lev = np.empty(128, np.float32)
         words = np.empty(1024, np.uint32)
         for n in range(ci * chunk, min(N, (ci + 1) * chunk)):
-            _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words)
+            _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, lev, words)
             src, dst = a0, a1
             for li in range(L):
-                _binary_layer(tabs[li], src, dst, wbits, fpar, rows32, acc, z, sq, out_float[n], out_bits[n],
+                _binary_layer(tabs[li], src, dst, wbits, fpar, rows, acc, z, out_float[n], out_bits[n],
                               lev, words)
                 src, dst = dst, src

@@ -307,25 +307,24 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
     from . import _kernels as K
 
     @njit(error_model="numpy")
-    def rep_first(r, img, f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words):
+    def rep_first(r, img, f0, w0, fb0, a0, npad0, xpad, z, lev, words):
         for _ in range(r):
-            K._first_layer(img, f0, w0, fb0, a0, npad0, xpad, z, sq, lev, words)
+            K._first_layer(img, f0, w0, fb0, a0, npad0, xpad, z, lev, words)
 
     @njit(error_model="numpy")
-    def rep_layer(r, tab, src, dst, wbits, fpar, rows32, acc, z, sq, fo, ho, lev, words):
+    def rep_layer(r, tab, src, dst, wbits, fpar, rows, acc, z, fo, ho, lev, words):
         for _ in range(r):
             ho[:] = 0
-            K._binary_layer(tab, src, dst, wbits, fpar, rows32, acc, z, sq, fo, ho, lev, words)
+            K._binary_layer(tab, src, dst, wbits, fpar, rows, acc, z, fo, ho, lev, words)
 
     @njit(error_model="numpy")
-    def rep_gemm(r, tab, rows32, wbits, acc, z, sq):
+    def rep_gemm(r, tab, rows, wbits, acc, z):
         P = tab[K.T_HOUT] ** 2
-        kw64 = tab[K.T_KW64]
+        kw = tab[K.T_KW]
         cout = tab[K.T_COUT]
-        rows = rows32[:P * 2 * kw64].view(np.uint64)
-        wt = wbits[tab[K.T_WOFF]:tab[K.T_WOFF] + kw64 * cout]
+        wt = wbits[tab[K.T_WOFF]:tab[K.T_WOFF] + kw * cout]
         for _ in range(r):
-            K._xnor_gemm(rows, wt, P, kw64, cout, tab[K.T_KK], acc, z, z, sq, False)
+            K._xnor_gemm(rows, wt, P, kw, cout, tab[K.T_KK], acc, z, z, False)
 
     def timed(fn, *args):
         fn(1, *args)
@@ -338,18 +337,18 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
 
     e = engine
     img = np.random.default_rng(seed).integers(0, 256, (32, 32), dtype=np.uint8)
-    a0, a1 = np.empty(34 * 34 * 8, np.uint32), np.empty(34 * 34 * 8, np.uint32)
-    rows32, acc = np.empty(65536, np.uint32), np.empty(4 * 1024, np.uint64)
-    z, sq = np.empty(32 * 1024 * 8, np.float32), np.empty(32 * 1024 * 8, np.float32)
+    a0, a1 = np.empty(K.A_MAX, np.uint32), np.empty(K.A_MAX, np.uint32)
+    rows, acc = np.empty(K.ROWS_MAX, np.uint32), np.empty(K.ACC_MAX, np.uint32)
+    z = np.empty(K.Z_MAX, np.float32)
     xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(128, np.float32), np.empty(1024, np.uint32)
-    fo, ho = np.zeros(32 * 1024 * 8, np.float32), np.zeros(64, np.uint8)
+    fo, ho = np.zeros(K.Z_MAX, np.float32), np.zeros(64, np.uint8)
     out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
-        rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, sq, lev, words), 2)}]
-    K._first_layer(img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, sq, lev, words)
+        rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words), 2)}]
+    K._first_layer(img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words)
     src, dst = a0, a1
     for tab in e.tabs:
-        us = timed(rep_layer, tab, src, dst, e.wbits, e.fpar, rows32, acc, z, sq, fo, ho, lev, words)
-        g = timed(rep_gemm, tab, rows32, e.wbits, acc, z, sq)
+        us = timed(rep_layer, tab, src, dst, e.wbits, e.fpar, rows, acc, z, fo, ho, lev, words)
+        g = timed(rep_gemm, tab, rows, e.wbits, acc, z)
         macs = int(tab[K.T_HOUT] ** 2 * tab[K.T_COUT] * tab[K.T_KK])
         out.append({"layer": f"binary {tab[K.T_CIN]}→{tab[K.T_COUT]} k{tab[K.T_K]} s{tab[K.T_S]} "
                              f"out {tab[K.T_HOUT]}²", "us": round(us, 2), "gemm_us": round(g, 2),

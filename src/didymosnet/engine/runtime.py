@@ -30,14 +30,12 @@ PATCH = 32
 
 
 def _pack_weight_bits(packed: np.ndarray, cout: int, k: int, cin: int) -> tuple[np.ndarray, int]:
-    """File bits (C_out, k·k·C_in/8, packbits over (k_h, k_w, C_in)) → engine layout (C_out, kw64) uint64."""
+    """File bits (C_out, k·k·C_in/8, packbits over (k_h, k_w, C_in)) → engine layout: flat
+    (C_out, kw) uint32 words (kw = k·k·C_in/32, bit c % 32 of word c // 32, LSB first) and kw."""
     bits = np.unpackbits(packed, axis=1, count=k * k * cin).reshape(cout, k * k, cin // 32, 32)
     words = (bits.astype(np.uint64) << np.arange(32, dtype=np.uint64)).sum(axis=3).astype(np.uint32)
-    words = words.reshape(cout, -1)
-    if words.shape[1] % 2:
-        words = np.concatenate([words, np.zeros((cout, 1), np.uint32)], axis=1)
-    w64 = np.ascontiguousarray(words).view(np.uint64)  # (cout, kw64), little-endian pairs
-    return np.ascontiguousarray(w64).reshape(-1), w64.shape[1]
+    words = np.ascontiguousarray(words.reshape(cout, -1))
+    return words.reshape(-1), words.shape[1]
 
 
 def _blas_set_threads():
@@ -121,9 +119,11 @@ def _frn_tlu(y: np.ndarray, g, be, eps, tau) -> np.ndarray:
 
 
 class Engine:
-    """A loaded ``.dnet`` model. ``threads``: worker threads for :meth:`describe` (numba + BLAS)."""
+    """A loaded ``.dnet`` model. Options: ``threads`` (worker threads for :meth:`describe`, numba +
+    BLAS), ``chunk`` (patches per parallel work item of the binary trunk), ``tail_block`` (patches
+    per block of the batched float tail)."""
 
-    default_conf = {"threads": 1, "chunk": 16}
+    default_conf = {"threads": 1, "chunk": 16, "tail_block": 256}
 
     def __init__(self, header: dict, tensors: dict[str, np.ndarray], **conf) -> None:
         bad = set(conf) - set(self.default_conf)
@@ -169,7 +169,7 @@ class Engine:
             cin, cout, k = ly["cin"], ly["cout"], ly["k"]
             if cin % 32 or cout % 32 and ly["name"] != "head":
                 raise UserError(f"model {self.name!r}: layer {ly['name']}: channels must be multiples of 32")
-            w, kw64 = _pack_weight_bits(t[f"L{i}.w"], cout, k, cin)
+            w, kw = _pack_weight_bits(t[f"L{i}.w"], cout, k, cin)
             is_head = ly["name"] == "head"
             nxt = layers[i + 1] if i + 1 < len(layers) else None
             if is_head:
@@ -192,12 +192,22 @@ class Engine:
                 if scal == 2:
                     parts += [t[f"L{i}.si"], t[f"L{i}.sj"]]
                 f = np.concatenate(parts).astype(np.float32)
+            P = ly["hout"] ** 2
+            fits = (cin // 32 * (ly["hin"] + 2 * ly["pad"]) ** 2 <= K.A_MAX and kw * P <= K.ROWS_MAX
+                    and max(4 * P, cout) <= K.ACC_MAX and cout * P <= K.Z_MAX
+                    and (cout // 32) * (ly["hout"] + 2 * npad) ** 2 <= K.A_MAX)
+            if not fits:
+                raise UserError(f"model {self.name!r}: layer {ly['name']} is larger than the engine's buffers")
             row = np.zeros(K.N_COLS, np.int64)
             row[[K.T_CIN, K.T_COUT, K.T_K, K.T_S, K.T_PAD, K.T_HIN, K.T_HOUT]] = (
                 cin, cout, k, ly["stride"], ly["pad"], ly["hin"], ly["hout"])
-            row[K.T_CW], row[K.T_KW64], row[K.T_WOFF], row[K.T_FOFF] = cin // 32, kw64, woff, foff
+            row[K.T_CW], row[K.T_KW], row[K.T_WOFF], row[K.T_FOFF] = cin // 32, kw, woff, foff
             row[K.T_SCAL] = {"none": 0, "k": 1, "ijk": 2}[ly.get("scaling", "none")]
             row[K.T_MODE], row[K.T_NPAD], row[K.T_KK] = mode, npad, k * k * cin
+            row[K.T_WTOFF] = -1
+            if ly["hout"] ** 2 <= K.SMALL_P:  # + a transposed copy for the channel-vectorised GEMM
+                row[K.T_WTOFF] = woff + len(w)
+                w = np.concatenate([w, np.ascontiguousarray(w.reshape(cout, kw).T).reshape(-1)])
             tabs.append(row)
             wparts.append(w)
             fparts.append(f)
@@ -262,16 +272,27 @@ class Engine:
                     out_float, out_bits, int(self.conf["chunk"]))
         if self.head_binary:
             return out_bits
-        x = out_float.reshape(n, h, h, c)
+        # the float tail in blocks: its im2col copies and BLAS calls stay cache-sized (one call
+        # on 5000 patches moved a 160 MB array and ran 3× slower per patch than 500)
+        out = np.empty((n, self.dim), np.float32)
+        step = int(self.conf["tail_block"])
+        for i in range(0, n, step):
+            out[i:i + step] = self._tail(out_float[i:i + step].reshape(-1, h, h, c))
+        if self.binary:
+            return np.packbits(out >= 0, axis=1)
+        return out
+
+    def _tail(self, x: np.ndarray) -> np.ndarray:
+        """Float tail of channels-last trunk output (B, H, W, C) → (B, D) (unit vectors for float models)."""
         for e in self.tail:
             x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"])
             if not e["head"]:
                 x = _frn_tlu(x, e["gamma"], e["beta"], e["eps"], e["tau"])
-        x = x.transpose(0, 3, 1, 2).reshape(n, -1)  # torch's (C, H, W) flatten order
+        x = x.transpose(0, 3, 1, 2).reshape(len(x), -1)  # torch's (C, H, W) flatten order
         if self.binary:
-            return np.packbits(x >= 0, axis=1)
+            return x
         norm = np.sqrt(np.einsum("ij,ij->i", x, x))[:, None]
-        return (x / np.maximum(norm, 1e-12)).astype(np.float32)
+        return x / np.maximum(norm, 1e-12)
 
     def warmup(self) -> None:
         """Compile and touch every kernel once (first call JIT-compiles, cached on disk)."""

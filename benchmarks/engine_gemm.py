@@ -1,0 +1,240 @@
+"""Engine kernel variants, side by side in one process (1 thread): the popcount GEMM and the
+torch-order float32 sum (``didymosnet.engine._kernels``).
+
+GEMM variants, on the three 3×3 binary-conv shapes of DidymosNet (P output pixels, kw
+uint32 words per im2col row, C_out channels); all four output channels per pass:
+
+* ``u32``       the engine's kernel: uint32 words (vpopcntd), uint32 accumulators
+* ``u64``       uint64 words (vpopcntq; a 9-word row is padded to 5 uint64), uint64 accumulators
+* ``u32_tiled`` ``u32`` over tiles of 256 output pixels (accumulators stay in L1)
+* ``u32_regblk`` ``u32`` with 16-pixel register blocks (accumulate all words, store once)
+
+Sum variants, over 32 channels of n floats each (the FRN's ν²): ``vector`` (the engine's
+:func:`tsum`, one explicit 32-float vector add per step) and ``scalar`` (the same order
+written as an element loop over the scratch array, which LLVM leaves scalar because it
+cannot prove the scratch and the input distinct). Both give the same bits (checked here).
+
+    python benchmarks/engine_gemm.py [--repeats 5] [--json benchmarks/results/engine_gemm.json]
+
+Each figure is the median over ``--repeats`` blocks of calls, variants interleaved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from didymosnet.engine import _kernels as K
+from didymosnet.features.match import popcount64
+from didymosnet.machine import machine_description
+
+SHAPES = [(1024, 9, 32), (256, 18, 64), (64, 36, 128)]  # (P, kw32, C_out): conv1, conv3, conv5
+
+
+@njit(error_model="numpy")
+def gemm_u32(rows, wt, P, kw, cout, acc, z):
+    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, acc, z, z, False)
+
+
+@njit(error_model="numpy")
+def gemm_u64(rows, wt, P, kw, cout, acc, z):
+    for co in range(0, cout, 4):
+        acc[:4 * P] = 0
+        w0 = co * kw
+        for w in range(kw):
+            v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
+            o = w * P
+            for p in range(P):
+                r = rows[o + p]
+                acc[p] += popcount64(r ^ v0)
+                acc[P + p] += popcount64(r ^ v1)
+                acc[2 * P + p] += popcount64(r ^ v2)
+                acc[3 * P + p] += popcount64(r ^ v3)
+        for j in range(4 * P):
+            z[co * P + j] = np.float32(kw * 64 - 2 * np.int64(acc[j]))
+
+
+@njit(error_model="numpy")
+def gemm_u32_tiled(rows, wt, P, kw, cout, acc, z):
+    for p0 in range(0, P, 256):
+        tp = min(256, P - p0)
+        for co in range(0, cout, 4):
+            acc[:4 * tp] = 0
+            w0 = co * kw
+            for w in range(kw):
+                v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
+                o = w * P + p0
+                for p in range(tp):
+                    r = rows[o + p]
+                    acc[p] = np.uint32(acc[p] + K.popcount32(r ^ v0))
+                    acc[tp + p] = np.uint32(acc[tp + p] + K.popcount32(r ^ v1))
+                    acc[2 * tp + p] = np.uint32(acc[2 * tp + p] + K.popcount32(r ^ v2))
+                    acc[3 * tp + p] = np.uint32(acc[3 * tp + p] + K.popcount32(r ^ v3))
+            for j in range(4):
+                for p in range(tp):
+                    z[(co + j) * P + p0 + p] = np.float32(kw * 32 - 2 * np.int64(acc[j * tp + p]))
+
+
+@njit(error_model="numpy")
+def gemm_u32_regblk(rows, wt, P, kw, cout, acc, z):
+    for co in range(0, cout, 4):
+        w0 = co * kw
+        for p0 in range(0, P, 16):
+            a = acc[:64]
+            a[:] = 0
+            for w in range(kw):
+                v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
+                o = w * P + p0
+                for p in range(16):
+                    r = rows[o + p]
+                    a[p] = np.uint32(a[p] + K.popcount32(r ^ v0))
+                    a[16 + p] = np.uint32(a[16 + p] + K.popcount32(r ^ v1))
+                    a[32 + p] = np.uint32(a[32 + p] + K.popcount32(r ^ v2))
+                    a[48 + p] = np.uint32(a[48 + p] + K.popcount32(r ^ v3))
+            for j in range(4):
+                for p in range(16):
+                    z[(co + j) * P + p0 + p] = np.float32(kw * 32 - 2 * np.int64(a[j * 16 + p]))
+
+
+@njit(error_model="numpy")
+def tsum_scalar(x, off, n, lev):
+    """:func:`K.tsum`'s order with element loops over ``lev`` (the previous engine version)."""
+    zero = np.float32(0.0)
+    if n < 8:
+        s = zero
+        for i in range(n):
+            s = s + x[off + i]
+        return s
+    lev[:] = zero
+    nv = n // 8
+    ilp = nv // 4
+    i = 0
+    while i + 16 <= ilp:
+        for j in range(16):
+            base = off + (i + j) * 32
+            for t in range(32):
+                lev[t] = lev[t] + x[base + t]
+        i += 16
+        for j in range(1, 4):
+            for t in range(32):
+                lev[j * 32 + t] = lev[j * 32 + t] + lev[(j - 1) * 32 + t]
+                lev[(j - 1) * 32 + t] = zero
+            if (i & (15 << (j * 4))) != 0:
+                break
+    while i < ilp:
+        base = off + i * 32
+        for t in range(32):
+            lev[t] = lev[t] + x[base + t]
+        i += 1
+    for j in range(1, 4):
+        for t in range(32):
+            lev[t] = lev[t] + lev[j * 32 + t]
+    for v in range(ilp * 4, nv):
+        for ln in range(8):
+            lev[ln] = lev[ln] + x[off + v * 8 + ln]
+    s = zero
+    for t in range(nv * 8, n):
+        s = s + x[off + t]
+    for ln in range(8):
+        s = s + (((lev[ln] + lev[8 + ln]) + lev[16 + ln]) + lev[24 + ln])
+    return s
+
+
+@njit(error_model="numpy")
+def _sum_vector(x, C, n, lev, out):
+    for c in range(C):
+        out[c] = K.tsum(x, c * n, n, lev, False)
+
+
+@njit(error_model="numpy")
+def _sum_scalar(x, C, n, lev, out):
+    for c in range(C):
+        out[c] = tsum_scalar(x, c * n, n, lev)
+
+
+def _time(fn, args, calls):
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        fn(*args)
+    return (time.perf_counter() - t0) / calls * 1e6
+
+
+def run(repeats: int = 5) -> dict:
+    """Both tables as a dict (µs per call, G binary MAC/s; sums checked bit-equal)."""
+    import numba
+
+    numba.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    gemms = {"u32": gemm_u32, "u64": gemm_u64, "u32_tiled": gemm_u32_tiled, "u32_regblk": gemm_u32_regblk}
+    gemm_rows = []
+    for P, kw, cout in SHAPES:
+        r32 = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
+        w32 = rng.integers(0, 2 ** 32, kw * cout, dtype=np.uint64).astype(np.uint32)
+        kw64 = (kw + 1) // 2
+        r64 = rng.integers(0, 2 ** 63, P * kw64, dtype=np.uint64)
+        w64 = rng.integers(0, 2 ** 63, kw64 * cout, dtype=np.uint64)
+        args = {}
+        for name, fn in gemms.items():
+            wide = name == "u64"
+            acc = np.zeros(4 * P, np.uint64 if wide else np.uint32)
+            z = np.zeros(cout * P, np.float32)
+            args[name] = (r64, w64, P, kw64, cout, acc, z) if wide else (r32, w32, P, kw, cout, acc, z)
+            fn(*args[name])
+        ref = args["u32"][-1].copy()
+        for name in ("u32_tiled", "u32_regblk"):
+            gemms[name](*args[name])
+            assert np.array_equal(args[name][-1], ref), name
+        ts = {k: [] for k in gemms}
+        for _ in range(repeats):
+            for name, fn in gemms.items():
+                ts[name].append(_time(fn, args[name], 100))
+        macs = P * kw * 32 * cout
+        row = {"P": P, "kw32": kw, "cout": cout, "binary_macs": macs}
+        for name in gemms:
+            us = statistics.median(ts[name])
+            row[name] = {"us": round(us, 2), "gmacs": round(macs / us / 1e3, 1)}
+        gemm_rows.append(row)
+    sum_rows = []
+    for n in (1024, 256, 64):
+        x = (rng.standard_normal(32 * n).astype(np.float32)) ** 2
+        lev = np.zeros(128, np.float32)
+        a, b = np.zeros(32, np.float32), np.zeros(32, np.float32)
+        _sum_vector(x, 32, n, lev, a)
+        _sum_scalar(x, 32, n, lev, b)
+        assert np.array_equal(a, b)
+        ts = {"vector": [], "scalar": []}
+        for _ in range(repeats):
+            ts["vector"].append(_time(_sum_vector, (x, 32, n, lev, a), 300))
+            ts["scalar"].append(_time(_sum_scalar, (x, 32, n, lev, b), 300))
+        v, s = statistics.median(ts["vector"]), statistics.median(ts["scalar"])
+        sum_rows.append({"channels": 32, "n": n, "vector_us": round(v, 2), "scalar_us": round(s, 2),
+                         "speedup": round(s / v, 2)})
+    return {"gemm": gemm_rows, "sum": sum_rows, "threads": 1, "repeats": repeats, "machine": machine_description()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", type=Path, default=Path("benchmarks/results/engine_gemm.json"))
+    a = ap.parse_args()
+    res = run(a.repeats)
+    for r in res["gemm"]:
+        print(f"P={r['P']:5d} kw={r['kw32']:2d} cout={r['cout']:3d}  " + "  ".join(
+            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in ("u32", "u64", "u32_tiled", "u32_regblk")))
+    for r in res["sum"]:
+        print(f"sum 32×{r['n']:4d}: vector {r['vector_us']:.2f} us, scalar {r['scalar_us']:.2f} us ({r['speedup']}×)")
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    tmp = a.json.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(res, indent=1))
+    tmp.replace(a.json)
+    print(f"wrote {a.json}")
+
+
+if __name__ == "__main__":
+    main()
