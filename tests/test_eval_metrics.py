@@ -173,3 +173,26 @@ def test_dataset_body_of_merged_file_and_cross_body_skip(tmp_path):
     res = ep.evaluate_patches([path], ["sift", "didymosnet"], weights_dir=w.parent, n_pairs=50)
     assert [r["model"] for r in res["results"]] == ["sift"]
     assert res["skipped"][0]["reason"] == "trained on bennu"
+
+
+def test_cli_eval_patches_backend(tmp_path, capsys):
+    """``--backend torch`` and ``--backend engine`` score a binary-layer net identically."""
+    from synthpatches import make_patch_file
+
+    from didymosnet.cli import main
+    from didymosnet.models import build_model, save_weights
+
+    path = make_patch_file(tmp_path / "eros_x.h5", n_tracks=60, per_track=2, seed=4)
+    save_weights(build_model("didymosnet_pmp").eval(), tmp_path / "didymosnet_pmp.pt", meta={"train_body": "bennu"})
+    fpr = {}
+    for b in ("torch", "engine"):
+        out = tmp_path / f"{b}.json"
+        assert main(["eval", "patches", str(path), "--models", "didymosnet_pmp", "--weights-dir", str(tmp_path),
+                     "--n-pairs", "60", "--backend", b, "--json", str(out)]) == 0
+        res = json.loads(out.read_text())
+        assert res["config"]["backend"] == b
+        fpr[b] = res["results"][0]["fpr95"]
+    assert fpr["torch"] == fpr["engine"]
+    with pytest.raises(SystemExit) as e:  # argparse: usage line + one-line error, exit 2
+        main(["eval", "patches", str(path), "--backend", "gpu", "--json", str(tmp_path / "x.json")])
+    assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err

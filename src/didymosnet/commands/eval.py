@@ -36,6 +36,9 @@ def add_arguments(p):
     pp.add_argument("--max-perspective", type=float, default=None,
                     help="perspective limit for matching pairs, deg (default: the dataset's own, 60)")
     pp.add_argument("--all-bodies", action="store_true", help="also test learned models on their training body")
+    pp.add_argument("--backend", choices=["engine", "torch"], default=None,
+                    help="run learned nets in the deploy engine or in PyTorch (default: engine for nets with "
+                         "binary layers, torch otherwise; both give the same FPR95)")
     pp.add_argument("--json", metavar="OUT", required=True)
     pp.add_argument("--table", metavar="OUT.md", help="also write the Table 1 layout as Markdown")
 
@@ -70,7 +73,8 @@ def run(args) -> int:
         res = patches.main(args.datasets, args.models, json_out=args.json, table_out=args.table,
                            weights=args.weights, weights_dir=args.weights_dir, train_body=args.train_body,
                            n_pairs=args.n_pairs, seed=args.seed, max_perspective=args.max_perspective,
-                           cross_body=not args.all_bodies, log=lambda m: print(m, file=sys.stderr))
+                           cross_body=not args.all_bodies, log=lambda m: print(m, file=sys.stderr),
+                           backend=args.backend)
         print(patches.format_table(res), end="")
         return 0
     if args.eval_what == "stereo":

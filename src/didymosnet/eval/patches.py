@@ -192,13 +192,14 @@ def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0
 
 def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_body=None, n_pairs: int = 50_000,
                      seed: int = 0, max_perspective: float | None = None, cross_body: bool = True,
-                     log=None) -> dict:
+                     log=None, backend: str | None = None) -> dict:
     """FPR95 of every model on every dataset → ``{"results": [...], "skipped": [...], "config", "machine"}``.
 
     ``weights`` (one file) only with a single learned model. With ``cross_body`` a learned
     model is not tested on its own training body (paper: "trained on one dataset and
     tested on the remaining"); such cells go to ``skipped`` with the reason.
     Models without weights are listed in ``unavailable`` and reported as such, never scored.
+    ``backend``: see :func:`load_patch_model` (None = engine for nets with binary layers).
     """
     from ..patches import PatchDataset
 
@@ -208,7 +209,7 @@ def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_bod
     loaded, unavailable = [], []
     for m in models:
         try:
-            loaded.append(load_patch_model(m, weights, weights_dir, train_body))
+            loaded.append(load_patch_model(m, weights, weights_dir, train_body, backend=backend))
         except UserError as e:
             if weights or m == "sift":
                 raise
@@ -227,6 +228,7 @@ def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_bod
                 results.append(r)
     config = {"datasets": [str(p) for p in datasets], "models": list(models), "n_pairs": n_pairs, "seed": seed,
               "max_perspective": max_perspective, "cross_body": cross_body, "train_body": train_body,
+              "backend": backend or "default (engine for binary-layer nets)",
               "weights": None if weights is None else str(weights),
               "weights_dir": None if weights_dir is None else str(weights_dir)}
     return {"results": results, "skipped": skipped, "unavailable": unavailable, "config": config,

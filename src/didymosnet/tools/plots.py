@@ -59,6 +59,13 @@ def plot_matches(path, img0, img1, kp0, kp1, matches, correct=None, title="", le
     draw_matches(ax, img0, img1, kp0, kp1, matches, correct, title)
     if correct is not None:
         ax.text(0.0, -0.01, f"green/red: {legend}", transform=ax.transAxes, fontsize=8, va="top")
+    _save(plt, fig, path)
+
+
+def _save(plt, fig, path, suptitle: str = "") -> None:
+    """Optional figure title, tight layout, write ``path`` (folders created), close."""
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -73,12 +80,7 @@ def plot_match_grid(path, rows, suptitle=""):
     fig, axes = plt.subplots(len(rows), 1, figsize=(10, len(rows) * (10 * aspect + 0.4) + 0.5), dpi=100, squeeze=False)
     for ax, r in zip(axes[:, 0], rows):
         draw_matches(ax, *r)
-    if suptitle:
-        fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
+    _save(plt, fig, path, suptitle)
 
 
 def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=None, title="", max_tracks=250):
@@ -125,9 +127,4 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
     ax.set_yscale("log")
     ax.set_title(f"{len(long)} tracks ≥ 2 frames: mean {long.mean() if len(long) else 0:.1f}, "
                  f"max {long.max() if len(long) else 0}", fontsize=9)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
+    _save(plt, fig, path, title)
