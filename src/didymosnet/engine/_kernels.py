@@ -352,6 +352,19 @@ def _gemm_out(acc, co, m, P, kk, z, bias, epi):
 
 
 @njit(cache=True, error_model="numpy")
+def _layer_gemm(tab, rows, wbits, acc, z, bias, epi):
+    """The popcount GEMM of one layer from its im2col ``rows``: the channel-vectorised kernel
+    when the layer has a transposed weight copy (≤ SMALL_P output pixels), else the pixel one."""
+    P, kw, cout = tab[T_HOUT] * tab[T_HOUT], tab[T_KW], tab[T_COUT]
+    if tab[T_WTOFF] >= 0:
+        wtt = wbits[tab[T_WTOFF]:tab[T_WTOFF] + kw * cout]
+        _xnor_gemm_small(rows, wtt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
+    else:
+        wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw * cout]
+        _xnor_gemm(rows, wt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
+
+
+@njit(cache=True, error_model="numpy")
 def _binary_layer(tab, a_in, a_out, wbits, fpar, rows, acc, z, fout, head_out, lev, words):
     """One binary conv → (FRN → TLU → bits | floats) or → head threshold bits."""
     cout, k, s = tab[T_COUT], tab[T_K], tab[T_S]
@@ -359,17 +372,11 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows, acc, z, fout, head_out, l
     hout, cw, kw = tab[T_HOUT], tab[T_CW], tab[T_KW]
     P = hout * hout
     _im2col_t(a_in, rows, hin_p, cw, k, s, hout)
-    wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw * cout]
     fo = tab[T_FOFF]
     mode = tab[T_MODE]
     scal = tab[T_SCAL]
     fb = fpar[fo:]
-    epi = mode != MODE_HEAD and scal == 0
-    if tab[T_WTOFF] >= 0:
-        wtt = wbits[tab[T_WTOFF]:tab[T_WTOFF] + kw * cout]
-        _xnor_gemm_small(rows, wtt, P, kw, cout, tab[T_KK], acc, z, fb, epi)
-    else:
-        _xnor_gemm(rows, wt, P, kw, cout, tab[T_KK], acc, z, fb, epi)
+    _layer_gemm(tab, rows, wbits, acc, z, fb, mode != MODE_HEAD and scal == 0)
     if mode == MODE_HEAD:  # bit = s >= thr (pol 1) or s <= thr (pol -1); packbits order
         for c in range(cout):
             thr = fpar[fo + c]

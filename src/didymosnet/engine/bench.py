@@ -319,12 +319,8 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
 
     @njit(error_model="numpy")
     def rep_gemm(r, tab, rows, wbits, acc, z):
-        P = tab[K.T_HOUT] ** 2
-        kw = tab[K.T_KW]
-        cout = tab[K.T_COUT]
-        wt = wbits[tab[K.T_WOFF]:tab[K.T_WOFF] + kw * cout]
         for _ in range(r):
-            K._xnor_gemm(rows, wt, P, kw, cout, tab[K.T_KK], acc, z, z, False)
+            K._layer_gemm(tab, rows, wbits, acc, z, z, False)
 
     def timed(fn, *args):
         fn(1, *args)
