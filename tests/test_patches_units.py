@@ -69,3 +69,11 @@ def test_no_torch_import():
     code = ("import sys, didymosnet.features, didymosnet.patches, didymosnet.patches.build, "
             "didymosnet.commands.make_patches; assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_evaluate_module_bad_file_one_line(tmp_path, capsys):
+    from didymosnet.patches.evaluate import main
+
+    assert main([str(tmp_path / "missing.h5")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "missing.h5" in err and "\n" not in err

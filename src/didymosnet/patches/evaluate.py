@@ -52,6 +52,24 @@ def summary(path) -> dict:
                 "patches_per_second": st.get("patches_per_second")}
 
 
+def main(argv=None) -> int:
+    """``python -m didymosnet.patches.evaluate FILE...``: one JSON line per file; exit 2 with a
+    one-line message on a missing or bad file."""
+    import argparse
+
+    from ..errors import UserError
+
+    ap = argparse.ArgumentParser(description="NCC, residual and count summary of patch files (one JSON line each)")
+    ap.add_argument("files", nargs="+", metavar="FILE.h5")
+    a = ap.parse_args(argv)
+    try:
+        for p in a.files:
+            print(json.dumps(summary(p)))
+    except UserError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
 if __name__ == "__main__":  # pragma: no cover
-    for p in sys.argv[1:]:
-        print(json.dumps(summary(p)))
+    sys.exit(main())

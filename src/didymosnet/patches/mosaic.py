@@ -51,6 +51,7 @@ def save_mosaic(ds, path, **kw) -> Path:
 if __name__ == "__main__":  # pragma: no cover
     import argparse
 
+    from ..errors import UserError
     from .storage import PatchDataset
 
     ap = argparse.ArgumentParser(description="write a track mosaic PNG of a patch file")
@@ -60,5 +61,8 @@ if __name__ == "__main__":  # pragma: no cover
     ap.add_argument("--per-track", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
-    with PatchDataset(a.file) as ds:
-        print(save_mosaic(ds, a.out, n_tracks=a.tracks, per_track=a.per_track, seed=a.seed))
+    try:
+        with PatchDataset(a.file) as ds:
+            print(save_mosaic(ds, a.out, n_tracks=a.tracks, per_track=a.per_track, seed=a.seed))
+    except UserError as e:
+        raise SystemExit(f"error: {e}") from None
