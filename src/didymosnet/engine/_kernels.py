@@ -24,8 +24,8 @@ from numba.extending import intrinsic
 
 # Layer-table columns (int64) of a binary conv layer.
 (T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE,
- T_NPAD, T_KK, T_WTOFF) = range(16)
-N_COLS = 16
+ T_NPAD, T_KK, T_WTOFF, T_FBLK) = range(17)
+N_COLS = 17
 SMALL_P = 16  # layers with at most this many output pixels use the channel-vectorised GEMM
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
@@ -215,13 +215,15 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
                     for kw in range(3):
                         acc = fma32(xpad[(y + kh) * hp + kw + x], w[kh * 3 + kw], acc)
                 z[o + x] = acc + b
-    _frn_tlu_out(z, fb, C, H, a_out, npad, MODE_BITS, xpad, lev, words)
+    _frn_tlu_out(z, fb, C, H, a_out, npad, MODE_BITS, xpad, 0, lev, words)
 
 
 @njit(cache=True, error_model="numpy")
-def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, lev, words):
-    """FRN + TLU of z (C, H·H) f4; sign bits into a_out (mode 0,
-    with a +1 border of ``npad``) or the TLU output into fout (C, H, H) (mode 1).
+def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, fblk, lev, words):
+    """FRN + TLU of z (C, H·H) f4; sign bits into a_out (mode 0, with a +1 border of
+    ``npad``) or the TLU output into fout (mode 1): channels-last (H, W, C), or with ``fblk``
+    in 2×2 blocks (H/2, W/2, 2, 2, C), which is the im2col of the float tail's first 2×2
+    stride-2 conv, so the tail reads it without a transpose.
 
     fb = [bias C | γ C | β C | ε C | τ C]; per channel t = max(γ·(z·r) + β, τ),
     r = 1/sqrt(ν² + ε), each operation rounded to float32 as torch does."""
@@ -234,11 +236,14 @@ def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, lev, words):
     be = fb[2 * C:3 * C]
     tau = fb[4 * C:5 * C]
     if mode != MODE_BITS:  # channels-last (H, W, C) for the batched float tail
+        h2 = H // 2
         for c in range(C):
             o = c * n
             gc, rc, bc, tc = g[c], r[c], be[c], tau[c]
-            for i in range(n):
-                fout[i * C + c] = max(gc * (z[o + i] * rc) + bc, tc)
+            for y in range(H):
+                for x in range(H):
+                    q = ((y >> 1) * h2 + (x >> 1)) * 4 + (y & 1) * 2 + (x & 1) if fblk else y * H + x
+                    fout[q * C + c] = max(gc * (z[o + y * H + x] * rc) + bc, tc)
         return
     wp = H + 2 * npad
     cw = C // 32
@@ -397,7 +402,27 @@ def _binary_layer(tab, a_in, a_out, wbits, fpar, rows, acc, z, fout, head_out, l
                     v = v * fpar[so + cout + p // hout]
                     v = v * fpar[so + cout + hout + p % hout]
                 z[o + p] = v + b
-    _frn_tlu_out(z, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, lev, words)
+    _frn_tlu_out(z, fb, cout, hout, a_out, tab[T_NPAD], mode, fout, tab[T_FBLK], lev, words)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def frn_tlu_cl(y, g, be, eps, tau):
+    """In-place FRN + TLU of channels-last float32 y (B, H·W, C) for the float tail:
+    y = max(γ·(y·r) + β, τ), r = 1/sqrt(mean_HW(y²) + ε), per patch and channel (ν² summed in
+    float64; the tail is not bit-exact with torch, its outputs agree to ~1e-7)."""
+    B, n, C = y.shape
+    for b in prange(B):
+        acc = np.zeros(C, np.float64)
+        for i in range(n):
+            for c in range(C):
+                v = y[b, i, c]
+                acc[c] += v * v
+        r = np.empty(C, np.float32)
+        for c in range(C):
+            r[c] = F32(1.0) / np.sqrt(F32(acc[c] / n) + eps[c])
+        for i in range(n):
+            for c in range(C):
+                y[b, i, c] = max(g[c] * (y[b, i, c] * r[c]) + be[c], tau[c])
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

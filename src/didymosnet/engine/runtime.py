@@ -89,13 +89,21 @@ def _threads(n: int):
             _BLAS_SETTER(ctypes.c_int(os.cpu_count() or 1))
 
 
-def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int) -> np.ndarray:
+def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False) -> np.ndarray:
     """Channels-last (N, H, W, C) f4 ⊛ (C_out, C, k, k) → (N, H', W', C_out), zero padding, one sgemm.
 
     The im2col rows are ordered (k_h, k_w, C), so each tap copies a contiguous run of C floats;
-    for the non-overlapping 2×2/stride-2 convs of DidymosNet the gather is a plain reshape-transpose."""
+    for the non-overlapping 2×2/stride-2 convs of DidymosNet the gather is a plain reshape-transpose,
+    and with ``blocked`` x is already in that order ((N, H/2, W/2, 2, 2, C) in (N, H, W, C)'s
+    memory, as the trunk writes it), so it is a reshape."""
     n, h, _, c = x.shape
     cout, _, k, _ = w.shape
+    wm = np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
+    if blocked:
+        ho = h // k
+        y = x.reshape(n * ho * ho, k * k * c) @ wm
+        y += b
+        return y.reshape(n, ho, ho, cout)
     if pad:
         x = np.pad(x, ((0, 0), (pad, pad), (pad, pad), (0, 0)))
         h += 2 * pad
@@ -106,16 +114,16 @@ def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int)
         win = np.lib.stride_tricks.sliding_window_view(x, (k, k), axis=(1, 2))[:, ::stride, ::stride]
         cols = win.transpose(0, 1, 2, 4, 5, 3)  # (N, H', W', k_h, k_w, C)
     cols = cols.reshape(n * ho * ho, k * k * c)
-    y = cols @ np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
+    y = cols @ wm
     y += b
     return y.reshape(n, ho, ho, cout)
 
 
 def _frn_tlu(y: np.ndarray, g, be, eps, tau) -> np.ndarray:
-    """FRN + TLU of channels-last (N, H, W, C) f4 (per-channel parameters (C,))."""
-    nu2 = np.mean(np.square(y), axis=(1, 2), keepdims=True)
-    out = g * (y * (1.0 / np.sqrt(nu2 + eps))) + be
-    return np.maximum(out, tau)
+    """FRN + TLU of channels-last (N, H, W, C) f4 (per-channel parameters (C,)), in place."""
+    n, h, w, c = y.shape
+    K.frn_tlu_cl(y.reshape(n, h * w, c), g, be, eps, tau)
+    return y
 
 
 class Engine:
@@ -164,6 +172,8 @@ class Engine:
         tabs, wparts, fparts = [], [], []
         woff = foff = 0
         self.trunk_out = None
+        self.tail_blocked = False
+        fblk = 0
         for i in run:
             ly = layers[i]
             cin, cout, k = ly["cin"], ly["cout"], ly["k"]
@@ -185,6 +195,9 @@ class Engine:
                 else:
                     mode, npad = K.MODE_FLOAT, 0
                     self.trunk_out = (cout, ly["hout"])
+                    # the float tail's first conv reads 2×2 blocks when it is 2×2/stride 2, unpadded
+                    fblk = int(nxt is not None and (nxt["k"], nxt["stride"], nxt["pad"]) == (2, 2, 0)
+                               and ly["hout"] % 2 == 0)
                 parts = [t[f"L{i}.{k}"] for k in ("b", "gamma", "beta", "eps", "tau")]
                 scal = {"none": 0, "k": 1, "ijk": 2}[ly["scaling"]]
                 if scal >= 1:
@@ -205,6 +218,7 @@ class Engine:
             row[K.T_SCAL] = {"none": 0, "k": 1, "ijk": 2}[ly.get("scaling", "none")]
             row[K.T_MODE], row[K.T_NPAD], row[K.T_KK] = mode, npad, k * k * cin
             row[K.T_WTOFF] = -1
+            row[K.T_FBLK] = fblk if mode == K.MODE_FLOAT else 0
             if ly["hout"] ** 2 <= K.SMALL_P:  # + a transposed copy for the channel-vectorised GEMM
                 row[K.T_WTOFF] = woff + len(w)
                 w = np.concatenate([w, np.ascontiguousarray(w.reshape(cout, kw).T).reshape(-1)])
@@ -214,6 +228,7 @@ class Engine:
             woff += len(w)
             foff += len(f)
         self.tabs = np.stack(tabs)
+        self.tail_blocked = bool(self.tabs[:, K.T_FBLK].any())
         self.wbits = np.concatenate(wparts)
         self.fpar = np.concatenate(fparts)
         self.head_binary = layers[run[-1]]["name"] == "head"
@@ -284,8 +299,8 @@ class Engine:
 
     def _tail(self, x: np.ndarray) -> np.ndarray:
         """Float tail of channels-last trunk output (B, H, W, C) → (B, D) (unit vectors for float models)."""
-        for e in self.tail:
-            x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"])
+        for i, e in enumerate(self.tail):
+            x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"], blocked=i == 0 and self.tail_blocked)
             if not e["head"]:
                 x = _frn_tlu(x, e["gamma"], e["beta"], e["eps"], e["tau"])
         x = x.transpose(0, 3, 1, 2).reshape(len(x), -1)  # torch's (C, H, W) flatten order
