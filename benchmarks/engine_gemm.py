@@ -4,10 +4,14 @@ torch-order float32 sum (``didymosnet.engine._kernels``).
 GEMM variants, on the three 3×3 binary-conv shapes of DidymosNet (P output pixels, kw
 uint32 words per im2col row, C_out channels); all four output channels per pass:
 
-* ``u32``       the engine's kernel: uint32 words (vpopcntd), uint32 accumulators
+* ``u32``       the engine's kernel: uint32 words (vpopcntd), uint32 accumulators, 512-bit vectors
+* ``u32_256``   the same loop at LLVM's default width here (256-bit vectors)
 * ``u64``       uint64 words (vpopcntq; a 9-word row is padded to 5 uint64), uint64 accumulators
 * ``u32_tiled`` ``u32`` over tiles of 256 output pixels (accumulators stay in L1)
 * ``u32_regblk`` ``u32`` with 16-pixel register blocks (accumulate all words, store once)
+
+All but ``u32_256`` are compiled for 512-bit vectors (:func:`K.wide_vectors`); buffers are
+64-byte aligned as in the engine.
 
 Sum variants, over 32 channels of n floats each (the FRN's ν²): ``vector`` (the engine's
 :func:`tsum`, one explicit 32-float vector add per step) and ``scalar`` (the same order
@@ -43,7 +47,26 @@ def gemm_u32(rows, wt, P, kw, cout, acc, z):
 
 
 @njit(error_model="numpy")
+def gemm_u32_256(rows, wt, P, kw, cout, acc, z):
+    for co in range(0, cout, 4):
+        acc[:4 * P] = 0
+        w0 = co * kw
+        for w in range(kw):
+            v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
+            o = w * P
+            for p in range(P):
+                r = rows[o + p]
+                acc[p] = np.uint32(acc[p] + K.popcount32(r ^ v0))
+                acc[P + p] = np.uint32(acc[P + p] + K.popcount32(r ^ v1))
+                acc[2 * P + p] = np.uint32(acc[2 * P + p] + K.popcount32(r ^ v2))
+                acc[3 * P + p] = np.uint32(acc[3 * P + p] + K.popcount32(r ^ v3))
+        for j in range(4 * P):
+            z[co * P + j] = np.float32(kw * 32 - 2 * np.int64(acc[j]))
+
+
+@njit(error_model="numpy")
 def gemm_u64(rows, wt, P, kw, cout, acc, z):
+    K.wide_vectors()
     for co in range(0, cout, 4):
         acc[:4 * P] = 0
         w0 = co * kw
@@ -62,6 +85,7 @@ def gemm_u64(rows, wt, P, kw, cout, acc, z):
 
 @njit(error_model="numpy")
 def gemm_u32_tiled(rows, wt, P, kw, cout, acc, z):
+    K.wide_vectors()
     for p0 in range(0, P, 256):
         tp = min(256, P - p0)
         for co in range(0, cout, 4):
@@ -83,6 +107,7 @@ def gemm_u32_tiled(rows, wt, P, kw, cout, acc, z):
 
 @njit(error_model="numpy")
 def gemm_u32_regblk(rows, wt, P, kw, cout, acc, z):
+    K.wide_vectors()
     for co in range(0, cout, 4):
         w0 = co * kw
         for p0 in range(0, P, 16):
@@ -158,6 +183,15 @@ def _sum_scalar(x, C, n, lev, out):
         out[c] = tsum_scalar(x, c * n, n, lev)
 
 
+def _aligned(a: np.ndarray) -> np.ndarray:
+    """A copy of ``a`` whose data start on a 64-byte boundary."""
+    buf = np.empty(a.nbytes + 64, np.uint8)
+    off = -buf.ctypes.data % 64
+    out = buf[off:off + a.nbytes].view(a.dtype)
+    out[:] = a
+    return out
+
+
 def _time(fn, args, calls):
     t0 = time.perf_counter()
     for _ in range(calls):
@@ -171,23 +205,24 @@ def run(repeats: int = 5) -> dict:
 
     numba.set_num_threads(1)
     rng = np.random.default_rng(0)
-    gemms = {"u32": gemm_u32, "u64": gemm_u64, "u32_tiled": gemm_u32_tiled, "u32_regblk": gemm_u32_regblk}
+    gemms = {"u32": gemm_u32, "u32_256": gemm_u32_256, "u64": gemm_u64, "u32_tiled": gemm_u32_tiled,
+             "u32_regblk": gemm_u32_regblk}
     gemm_rows = []
     for P, kw, cout in SHAPES:
-        r32 = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
+        r32 = _aligned(rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32))
         w32 = rng.integers(0, 2 ** 32, kw * cout, dtype=np.uint64).astype(np.uint32)
         kw64 = (kw + 1) // 2
-        r64 = rng.integers(0, 2 ** 63, P * kw64, dtype=np.uint64)
+        r64 = _aligned(rng.integers(0, 2 ** 63, P * kw64, dtype=np.uint64))
         w64 = rng.integers(0, 2 ** 63, kw64 * cout, dtype=np.uint64)
         args = {}
         for name, fn in gemms.items():
             wide = name == "u64"
-            acc = np.zeros(4 * P, np.uint64 if wide else np.uint32)
+            acc = _aligned(np.zeros(4 * P, np.uint64 if wide else np.uint32))
             z = np.zeros(cout * P, np.float32)
             args[name] = (r64, w64, P, kw64, cout, acc, z) if wide else (r32, w32, P, kw, cout, acc, z)
             fn(*args[name])
         ref = args["u32"][-1].copy()
-        for name in ("u32_tiled", "u32_regblk"):
+        for name in ("u32_256", "u32_tiled", "u32_regblk"):
             gemms[name](*args[name])
             assert np.array_equal(args[name][-1], ref), name
         ts = {k: [] for k in gemms}
@@ -226,7 +261,8 @@ def main() -> None:
     res = run(a.repeats)
     for r in res["gemm"]:
         print(f"P={r['P']:5d} kw={r['kw32']:2d} cout={r['cout']:3d}  " + "  ".join(
-            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in ("u32", "u64", "u32_tiled", "u32_regblk")))
+            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in ("u32", "u32_256", "u64", "u32_tiled",
+                                                                   "u32_regblk")))
     for r in res["sum"]:
         print(f"sum 32×{r['n']:4d}: vector {r['vector_us']:.2f} us, scalar {r['scalar_us']:.2f} us ({r['speedup']}×)")
     a.json.parent.mkdir(parents=True, exist_ok=True)

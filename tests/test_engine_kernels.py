@@ -41,7 +41,7 @@ def test_gemm_uses_vector_popcount():
     f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32),
       True)
     asm = "\n".join(f.inspect_asm().values())
-    assert re.search(r"vpopcntd\s+%[yz]mm", asm)  # 32-bit lanes, not widened to 64
+    assert re.search(r"vpopcntd\s+%zmm", asm)  # 32-bit lanes, not widened to 64; 512-bit vectors
     np.testing.assert_array_equal(z[:64], 288)  # all-zero bits agree everywhere: dot = K
 
 

@@ -53,6 +53,22 @@ def popcount32(typingctx, x):
 
 
 @intrinsic
+def wide_vectors(typingctx):
+    """Mark the calling function for 512-bit vectors (LLVM function attributes
+    ``prefer-vector-width`` and ``min-legal-vector-width`` = 512). LLVM's default for this
+    Xeon is 256-bit vectors; the pixel loop of the popcount GEMM runs faster at 512 bits
+    (``benchmarks/engine_gemm.py``). Harmless on CPUs without AVX-512 (the backend never uses
+    wider vectors than the target has). llvmlite only accepts its own list of attributes, so
+    the two string attributes are added to the attribute set directly."""
+    def codegen(context, builder, sig, args):
+        attrs = builder.function.attributes
+        for a in ('"prefer-vector-width"="512"', '"min-legal-vector-width"="512"'):
+            set.add(attrs, a)
+        return context.get_dummy_value()
+    return types.void(), codegen
+
+
+@intrinsic
 def fma32(typingctx, a, b, c):
     """Fused a·b + c in float32 (``llvm.fma.f32``), one rounding."""
     if all(t == types.float32 for t in (a, b, c)):
@@ -300,6 +316,7 @@ def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
     to vpopcntd on 32-bit lanes (the explicit uint32 casts keep numba from widening them to 64
     bits). Measured against 64-bit words, pixel tiles and register blocking in
     ``benchmarks/engine_gemm.py``."""
+    wide_vectors()
     c4 = cout - cout % 4
     for co in range(0, c4, 4):
         acc[:4 * P] = 0
@@ -425,6 +442,15 @@ def frn_tlu_cl(y, g, be, eps, tau):
                 y[b, i, c] = max(g[c] * (y[b, i, c] * r[c]) + be[c], tau[c])
 
 
+@njit(cache=True, error_model="numpy")
+def aligned_empty(n, dtype):
+    """Uninitialised (n,) array of a 4-byte dtype whose data start on a 64-byte boundary (one
+    cache line; a 512-bit load from it never splits)."""
+    buf = np.empty(n + 16, dtype)
+    off = ((64 - buf.ctypes.data % 64) % 64) // 4
+    return buf[off:off + n]
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, chunk):
     """The binary part of the net for each patch (parallel over chunks of patches).
@@ -438,11 +464,11 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
     L = tabs.shape[0]
     nchunks = (N + chunk - 1) // chunk
     for ci in prange(nchunks):
-        a0 = np.empty(A_MAX, np.uint32)
-        a1 = np.empty(A_MAX, np.uint32)
-        rows = np.empty(ROWS_MAX, np.uint32)
-        acc = np.empty(ACC_MAX, np.uint32)
-        z = np.empty(Z_MAX, np.float32)
+        a0 = aligned_empty(A_MAX, np.uint32)
+        a1 = aligned_empty(A_MAX, np.uint32)
+        rows = aligned_empty(ROWS_MAX, np.uint32)
+        acc = aligned_empty(ACC_MAX, np.uint32)
+        z = aligned_empty(Z_MAX, np.float32)
         xpad = np.empty(34 * 34, np.float32)
         lev = np.empty(128, np.float32)
         words = np.empty(1024, np.uint32)

@@ -333,9 +333,9 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
 
     e = engine
     img = np.random.default_rng(seed).integers(0, 256, (32, 32), dtype=np.uint8)
-    a0, a1 = np.empty(K.A_MAX, np.uint32), np.empty(K.A_MAX, np.uint32)
-    rows, acc = np.empty(K.ROWS_MAX, np.uint32), np.empty(K.ACC_MAX, np.uint32)
-    z = np.empty(K.Z_MAX, np.float32)
+    a0, a1 = K.aligned_empty(K.A_MAX, np.uint32), K.aligned_empty(K.A_MAX, np.uint32)  # as run_trunk's
+    rows, acc = K.aligned_empty(K.ROWS_MAX, np.uint32), K.aligned_empty(K.ACC_MAX, np.uint32)
+    z = K.aligned_empty(K.Z_MAX, np.float32)
     xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(128, np.float32), np.empty(1024, np.uint32)
     fo, ho = np.zeros(K.Z_MAX, np.float32), np.zeros(64, np.uint8)
     out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
