@@ -207,6 +207,7 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
     ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
     f4 [bias C | γ C | β C | ε C | τ C]; ``a_out`` uint32 (34·34·C/32) with +1 border.
     """
+    wide_vectors()
     H = PATCH
     n = H * H
     C = w0.shape[0]
@@ -243,6 +244,7 @@ def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, fblk, lev, words):
 
     fb = [bias C | γ C | β C | ε C | τ C]; per channel t = max(γ·(z·r) + β, τ),
     r = 1/sqrt(ν² + ε), each operation rounded to float32 as torch does."""
+    wide_vectors()
     n = H * H
     r = np.empty(C, np.float32)
     for c in range(C):
