@@ -276,23 +276,25 @@ class Engine:
 
     def _describe(self, p: np.ndarray) -> np.ndarray:
         n = len(p)
+        chunk = int(self.conf["chunk"])
         if self.head_binary:
             out_bits = np.zeros((n, self.dim // 8), np.uint8)
-            out_float = np.zeros((n, 1), np.float32)
-        else:
-            c, h = self.trunk_out
-            out_bits = np.zeros((n, 1), np.uint8)
-            out_float = np.empty((n, c * h * h), np.float32)
-        K.run_trunk(p, self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
-                    out_float, out_bits, int(self.conf["chunk"]))
-        if self.head_binary:
+            K.run_trunk(p, self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
+                        np.zeros((n, 1), np.float32), out_bits, chunk)
             return out_bits
-        # the float tail in blocks: its im2col copies and BLAS calls stay cache-sized (one call
-        # on 5000 patches moved a 160 MB array and ran 3× slower per patch than 500)
-        out = np.empty((n, self.dim), np.float32)
+        # trunk then float tail, block by block: the trunk's float output (32 KB per patch) is
+        # consumed while still in cache, and the tail's im2col copies and BLAS calls stay
+        # cache-sized (one tail call on 5000 patches, a 164 MB array, ran 3× slower per patch)
+        c, h = self.trunk_out
         step = int(self.conf["tail_block"])
+        out = np.empty((n, self.dim), np.float32)
+        trunk = np.empty((min(n, step), c * h * h), np.float32)
+        no_bits = np.zeros((min(n, step), 1), np.uint8)
         for i in range(0, n, step):
-            out[i:i + step] = self._tail(out_float[i:i + step].reshape(-1, h, h, c))
+            m = min(step, n - i)
+            K.run_trunk(p[i:i + m], self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
+                        trunk[:m], no_bits[:m], chunk)
+            out[i:i + m] = self._tail(trunk[:m].reshape(m, h, h, c))
         if self.binary:
             return np.packbits(out >= 0, axis=1)
         return out
