@@ -24,6 +24,7 @@
 #   MAX_PAIRS   [30]     image pairs per scene
 #   SUPERPOINT_WEIGHTS   SuperPoint weights file (without: SuperPoint is n/a)
 #   CACHE       [/tmp/didymosnet_eval_cache]  stereo feature cache
+#   SKIP_STEREO [unset]  set to 1 to rebuild only the Table 1 files (e.g. after new patch datasets)
 #   PYTHON      [python on PATH, else /work/venv/bin/python]
 set -euo pipefail
 
@@ -34,7 +35,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --weights-dir) WEIGHTS_DIR="$2"; shift 2 ;;
     --label) LABEL="$2"; shift 2 ;;
-    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
     *) echo "paper_tables.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -73,17 +74,20 @@ echo "weights dir: $WEIGHTS_DIR" >&2
 # shellcheck disable=SC2086
 "$PY" -m didymosnet eval patches $PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
   --n-pairs "$N_PAIRS" --json "$RES/patch_table.json" --table "$RES/patch_table.md"
-TABLES="patch_table stereo_table"
+TABLES="patch_table"
+[[ -z "${SKIP_STEREO:-}" ]] && TABLES="$TABLES stereo_table"
 if [[ -n "$PAPER_PATCH_FILES" ]]; then
   # shellcheck disable=SC2086
   "$PY" -m didymosnet eval patches $PAPER_PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
     --n-pairs "$N_PAIRS" --json "$RES/patch_table_paper.json" --table "$RES/patch_table_paper.md"
   TABLES="$TABLES patch_table_paper"
 fi
+if [[ -z "${SKIP_STEREO:-}" ]]; then
 # shellcheck disable=SC2086
 "$PY" -m didymosnet eval stereo $SCENES --features "$FEATURES" --n-features 500,1000 \
   --weights-dir "$WEIGHTS_DIR" --max-pairs "$MAX_PAIRS" "${SP[@]}" --cache "$CACHE" \
   --json "$RES/stereo_table.json" --table "$RES/stereo_table.md" --plots "$FIG"
+fi
 
 # provenance header: label, weights used (checksums), command, date
 "$PY" - "$RES" "$WEIGHTS_DIR" "$LABEL" $TABLES <<'EOF'
@@ -102,4 +106,4 @@ for name in tables:
     d = json.loads(js.read_text()); d["label"] = label; d["weights_dir"] = str(wdir)
     js.write_text(json.dumps(d, indent=1) + "\n")
 EOF
-ls -la "$RES" "$FIG"/stereo_*.png >&2
+ls -la "$RES" >&2

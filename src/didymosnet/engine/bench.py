@@ -197,16 +197,25 @@ def run_benchmark(threads: int = 1, repeats: int = 5, ns=NS, image=None, rows=No
     match_ms, n}} (medians; ``n`` = keypoints actually found).
     """
     import cv2
-    import numba
     import torch
 
-    from ..features.match import match_mutual_nn
+    from .runtime import threads as runtime_threads
 
     if repeats < 1:
         raise ValueError("repeats must be >= 1")
     torch.set_num_threads(threads)
     cv2.setNumThreads(threads)
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    with runtime_threads(threads):  # numba and OpenBLAS (float matcher, float tail) at ``threads`` too
+        return _run_benchmark(threads, repeats, ns, image, rows, log)
+
+
+def _run_benchmark(threads, repeats, ns, image, rows, log) -> dict:
+    import cv2
+    import numba
+    import torch
+
+    from ..features.match import match_mutual_nn
+
     img, img_desc = load_image(image)
     img2 = second_view(img)
     sel = [r for r in ROWS if rows is None or r[0] in rows]

@@ -38,15 +38,19 @@ def _pack_weight_bits(packed: np.ndarray, cout: int, k: int, cin: int) -> tuple[
     return words.reshape(-1), words.shape[1]
 
 
-def _blas_set_threads():
-    """ctypes setter for OpenBLAS's thread count, if the loaded BLAS exposes one (else None)."""
-    for name in ("scipy_openblas_set_num_threads64_", "openblas_set_num_threads64_", "openblas_set_num_threads",
-                 "scipy_openblas_set_num_threads"):
-        for lib in _loaded_libs():
-            fn = getattr(lib, name, None)
-            if fn is not None:
-                return fn
-    return None
+def _blas_thread_funcs():
+    """(setter, getter) ctypes functions of OpenBLAS's thread count, if the loaded BLAS exposes
+    them (else (None, None))."""
+    for prefix in ("scipy_openblas", "openblas"):
+        for suffix in ("64_", ""):
+            for lib in _loaded_libs():
+                set_fn = getattr(lib, f"{prefix}_set_num_threads{suffix}", None)
+                get_fn = getattr(lib, f"{prefix}_get_num_threads{suffix}", None)
+                if set_fn is not None:
+                    if get_fn is not None:
+                        get_fn.restype = ctypes.c_int
+                    return set_fn, get_fn
+    return None, None
 
 
 def _loaded_libs():
@@ -65,28 +69,35 @@ def _loaded_libs():
     return libs
 
 
-_BLAS_SETTER = None
+_BLAS = None  # (setter, getter) once looked up
 _BLAS_LOCK = threading.Lock()
 
 
 @contextmanager
-def _threads(n: int):
+def threads(n: int):
+    """Run the block with ``n`` numba threads and ``n`` OpenBLAS threads; both are restored
+    afterwards (to their previous values: a surrounding setting, e.g. a benchmark's, is kept)."""
     import numba
 
-    global _BLAS_SETTER
+    global _BLAS
     old = numba.get_num_threads()
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
     with _BLAS_LOCK:
-        if _BLAS_SETTER is None:
-            _BLAS_SETTER = _blas_set_threads() or False
-    if _BLAS_SETTER:
-        _BLAS_SETTER(ctypes.c_int(n))
+        if _BLAS is None:
+            _BLAS = _blas_thread_funcs()
+    set_fn, get_fn = _BLAS
+    old_blas = (get_fn() if get_fn is not None else os.cpu_count() or 1) if set_fn is not None else None
+    if set_fn is not None:
+        set_fn(ctypes.c_int(n))
     try:
         yield
     finally:
         numba.set_num_threads(old)
-        if _BLAS_SETTER:
-            _BLAS_SETTER(ctypes.c_int(os.cpu_count() or 1))
+        if set_fn is not None:
+            set_fn(ctypes.c_int(old_blas))
+
+
+_threads = threads  # the name used inside the engine
 
 
 def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False) -> np.ndarray:
