@@ -100,16 +100,42 @@ def threads(n: int):
 _threads = threads  # the name used inside the engine
 
 
-def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False) -> np.ndarray:
+@contextmanager
+def _blas_single():
+    """OpenBLAS at 1 thread for the block (restored after). The float tail's sgemms are small;
+    OpenBLAS's own threads next to numba's OpenMP pool (which spins after each parallel
+    region) made 2-thread describing slower than 1 thread (measured: 0.27–0.29 vs 0.23–0.25
+    ms per descriptor for DidymosNet)."""
+    set_fn, get_fn = _BLAS or (None, None)
+    if set_fn is None:
+        yield
+        return
+    old = get_fn() if get_fn is not None else os.cpu_count() or 1
+    set_fn(ctypes.c_int(1))
+    try:
+        yield
+    finally:
+        set_fn(ctypes.c_int(old))
+
+
+def _weight_matrix(w: np.ndarray) -> np.ndarray:
+    """(C_out, C, k, k) conv weights → the (k·k·C, C_out) sgemm operand of channels-last im2col rows."""
+    cout = w.shape[0]
+    return np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
+
+
+def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False,
+             wm: np.ndarray | None = None) -> np.ndarray:
     """Channels-last (N, H, W, C) f4 ⊛ (C_out, C, k, k) → (N, H', W', C_out), zero padding, one sgemm.
 
     The im2col rows are ordered (k_h, k_w, C), so each tap copies a contiguous run of C floats;
     for the non-overlapping 2×2/stride-2 convs of DidymosNet the gather is a plain reshape-transpose,
     and with ``blocked`` x is already in that order ((N, H/2, W/2, 2, 2, C) in (N, H, W, C)'s
-    memory, as the trunk writes it), so it is a reshape."""
+    memory, as the trunk writes it), so it is a reshape. ``wm``: :func:`_weight_matrix` of w, if
+    precomputed."""
     n, h, _, c = x.shape
     cout, _, k, _ = w.shape
-    wm = np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
+    wm = _weight_matrix(w) if wm is None else wm
     if blocked:
         ho = h // k
         y = x.reshape(n * ho * ho, k * k * c) @ wm
@@ -246,7 +272,8 @@ class Engine:
         self.tail = []
         for i in range(run[-1] + 1, len(layers)):
             ly = layers[i]
-            entry = {"w": t[f"L{i}.w"].astype(np.float32), "b": t[f"L{i}.b"].astype(np.float32),
+            w = t[f"L{i}.w"].astype(np.float32)
+            entry = {"w": w, "wm": _weight_matrix(w), "b": t[f"L{i}.b"].astype(np.float32),
                      "stride": ly["stride"], "pad": ly["pad"], "head": ly["name"] == "head"}
             if not entry["head"]:
                 entry.update({k: t[f"L{i}.{k}"].astype(np.float32) for k in ("gamma", "beta", "eps", "tau")})
@@ -305,7 +332,8 @@ class Engine:
             m = min(step, n - i)
             K.run_trunk(p[i:i + m], self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
                         trunk[:m], no_bits[:m], chunk)
-            out[i:i + m] = self._tail(trunk[:m].reshape(m, h, h, c))
+            with _blas_single():
+                out[i:i + m] = self._tail(trunk[:m].reshape(m, h, h, c))
         if self.binary:
             return np.packbits(out >= 0, axis=1)
         return out
@@ -313,7 +341,7 @@ class Engine:
     def _tail(self, x: np.ndarray) -> np.ndarray:
         """Float tail of channels-last trunk output (B, H, W, C) → (B, D) (unit vectors for float models)."""
         for i, e in enumerate(self.tail):
-            x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"], blocked=i == 0 and self.tail_blocked)
+            x = _fp_conv(x, e["w"], e["b"], e["stride"], e["pad"], blocked=i == 0 and self.tail_blocked, wm=e["wm"])
             if not e["head"]:
                 x = _frn_tlu(x, e["gamma"], e["beta"], e["eps"], e["tau"])
         x = x.transpose(0, 3, 1, 2).reshape(len(x), -1)  # torch's (C, H, W) flatten order

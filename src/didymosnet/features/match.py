@@ -7,8 +7,8 @@
   popcount over uint64 words, one pass that keeps each row's best/second-best and each
   column's best (no N0×N1 matrix is stored). (faiss ``IndexBinaryFlat`` was measured
   slower here, see docs/engine.md, so faiss is not a dependency.)
-* float (N, D): Euclidean distance, from one BLAS sgemm ‖a‖² + ‖b‖² − 2·a·bᵀ and a fused
-  numba pass for the row/column minima.
+* float (N, D): Euclidean distance, from BLAS sgemm ‖a‖² + ‖b‖² − 2·a·bᵀ over blocks of
+  ``ROW_BLOCK`` rows and a fused numba pass for the row/column minima of each block.
 
 Ties go to the lowest index (as OpenCV's ``BFMatcher``). ``ratio``: Lowe's test
 d₁ < ratio·d₂ on the query (desc0) side, with d the Hamming or Euclidean distance.
@@ -31,6 +31,7 @@ def popcount64(typingctx, x):
     return None
 
 _BIG = np.int32(1 << 30)
+ROW_BLOCK = 512  # rows of desc0 per sgemm block in float matching
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -172,10 +173,19 @@ def match_mutual_nn(desc0, desc1, ratio: float | None = None) -> tuple[np.ndarra
         return _finish(row_j, r1, r2, _reduce_cols(col_i, col_d), ratio, lambda x: x.astype(np.float32))
     a = np.ascontiguousarray(d0, np.float32)
     b = np.ascontiguousarray(d1, np.float32)
-    s = a @ b.T
     na = np.einsum("ij,ij->i", a, a)
     nb = np.einsum("ij,ij->i", b, b)
     r1, r2 = np.empty(n0, np.float32), np.empty(n0, np.float32)
-    col_d = np.empty((nch, n1), np.float32)
-    _l2_mnn(s, na, nb, nch, row_j, r1, r2, col_i, col_d)
-    return _finish(row_j, r1, r2, _reduce_cols(col_i, col_d), ratio, np.sqrt)
+    # blocks of rows: a·bᵀ is never held whole (5000² floats would be a fresh 100 MB array per
+    # call, whose page faults cost more than the sgemm on this VM)
+    col_is, col_ds = [], []
+    for r0 in range(0, n0, ROW_BLOCK):
+        r_1 = min(n0, r0 + ROW_BLOCK)
+        nch = _nchunks(r_1 - r0)
+        ci, cd = np.empty((nch, n1), np.int32), np.empty((nch, n1), np.float32)
+        _l2_mnn(a[r0:r_1] @ b.T, na[r0:r_1], nb, nch, row_j[r0:r_1], r1[r0:r_1], r2[r0:r_1], ci, cd)
+        ci += np.int32(r0)  # block rows → rows of desc0
+        col_is.append(ci)
+        col_ds.append(cd)
+    col_best = _reduce_cols(np.concatenate(col_is), np.concatenate(col_ds))
+    return _finish(row_j, r1, r2, col_best, ratio, np.sqrt)
