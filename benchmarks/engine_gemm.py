@@ -26,7 +26,6 @@ Each figure is the median over ``--repeats`` blocks of calls, variants interleav
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ from numba import njit
 
 from didymosnet.engine import _kernels as K
 from didymosnet.features.match import popcount64
+from _common import write_json
 from didymosnet.machine import machine_description
 
 SHAPES = [(1024, 9, 32), (256, 18, 64), (64, 36, 128)]  # (P, kw32, C_out): conv1, conv3, conv5
@@ -265,11 +265,7 @@ def main() -> None:
                                                                    "u32_regblk")))
     for r in res["sum"]:
         print(f"sum 32×{r['n']:4d}: vector {r['vector_us']:.2f} us, scalar {r['scalar_us']:.2f} us ({r['speedup']}×)")
-    a.json.parent.mkdir(parents=True, exist_ok=True)
-    tmp = a.json.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=1))
-    tmp.replace(a.json)
-    print(f"wrote {a.json}")
+    write_json(a.json, res)
 
 
 if __name__ == "__main__":

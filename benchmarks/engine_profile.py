@@ -12,7 +12,6 @@ which includes the float tail that the per-layer profile leaves out).
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from didymosnet.engine.bench import profile_engine
 from didymosnet.engine.export import to_engine
+from _common import write_json
 from didymosnet.machine import machine_description
 from didymosnet.models.zoo import load_model
 
@@ -56,11 +56,7 @@ def main() -> None:
         for r in m["layers"]:
             print(f"  {r['layer']:42s} {r['us']:8.2f} us" + (f"  GEMM {r['gemm_us']:7.2f} us {r['gemm_gmacs']:6.1f} G/s"
                                                             if "gemm_us" in r else ""))
-    a.json.parent.mkdir(parents=True, exist_ok=True)
-    tmp = a.json.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=1))
-    tmp.replace(a.json)
-    print(f"wrote {a.json}")
+    write_json(a.json, res)
 
 
 if __name__ == "__main__":
