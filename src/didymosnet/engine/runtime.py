@@ -6,9 +6,10 @@ order, MSB first, 1 = +1, the same as :func:`didymosnet.models.pack_binary`).
 
 Pipeline per patch (``_kernels.run_trunk``, ``numba.prange`` over chunks of patches):
 input FRN → FP 3×3 conv (FMA) → FRN → TLU → sign bits → [binary conv as im2col +
-XNOR/popcount GEMM over uint64 words → FRN → TLU → sign bits]… The float tail (the
+XNOR/popcount GEMM over uint32 words → FRN → TLU → sign bits]… The float tail (the
 full-precision 2×2 convs and head of DidymosNet/DidymosNet±) runs batched with BLAS
-(``numpy.matmul``); DidymosNet±' has a binary head whose sign(BN(·)) is an integer
+(``numpy.matmul``) on blocks of ``tail_block`` patches, right after the trunk of each block;
+DidymosNet±' has a binary head whose sign(BN(·)) is an integer
 threshold, so its whole net runs in the bit domain.
 """
 
