@@ -14,6 +14,11 @@
 # Bodies are served round-robin, one chunk each per round, so that a deadline leaves every
 # body with data. Rerunning the script reuses rendered scenes and chunk counts.
 #
+# Time on the project's 2-core VM (docs/patches.md): 48 chunks (2,880 images) for 107-119k
+# patches per body — bennu 4 chunks, 67p 6, itokawa 7, phobos 14, eros 17; ~85-280 s of
+# rendering per chunk and worker, 2.4 h wall in all (84 + 62 min, both cores busy); 40-120 s
+# to merge a body.
+#
 # Usage:  scripts/build_standard_datasets.sh            (defaults below)
 #         OUT=/data/dn SIZE=512 CHUNK=80 scripts/build_standard_datasets.sh
 #         DEADLINE=02:15 nohup scripts/build_standard_datasets.sh > build.log 2>&1 &
