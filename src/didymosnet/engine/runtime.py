@@ -210,7 +210,6 @@ class Engine:
         tabs, wparts, fparts = [], [], []
         woff = foff = 0
         self.trunk_out = None
-        self.tail_blocked = False
         fblk = 0
         for i in run:
             ly = layers[i]

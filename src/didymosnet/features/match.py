@@ -157,10 +157,10 @@ def match_mutual_nn(desc0, desc1, ratio: float | None = None) -> tuple[np.ndarra
     if len(d0) == 0 or len(d1) == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0, np.float32)
     n0, n1 = len(d0), len(d1)
-    nch = _nchunks(n0)
     row_j = np.empty(n0, np.int32)
-    col_i = np.empty((nch, n1), np.int32)
     if binary:
+        nch = _nchunks(n0)
+        col_i = np.empty((nch, n1), np.int32)
         if d0.shape[1] % 8:
             pad = 8 - d0.shape[1] % 8
             d0 = np.pad(d0, ((0, 0), (0, pad)))
