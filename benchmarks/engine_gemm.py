@@ -2,13 +2,17 @@
 torch-order float32 sum (``didymosnet.engine._kernels``).
 
 GEMM variants, on the three 3×3 binary-conv shapes of DidymosNet (P output pixels, kw
-uint32 words per im2col row, C_out channels); all four output channels per pass:
+uint32 words per im2col row, C_out channels):
 
-* ``u32``       the engine's kernel: uint32 words (vpopcntd), uint32 accumulators, 512-bit vectors
+* ``tile``      the engine's kernel (:func:`K._xnor_gemm`): 8 channels × 16 pixels register tiles
+  written as LLVM vector IR (:func:`K.xnor_tile`)
+* ``u32``       the previous engine kernel, four output channels per pass with the accumulators in
+  memory: uint32 words (vpopcntd), uint32 accumulators, 512-bit vectors
 * ``u32_256``   the same loop at LLVM's default width here (256-bit vectors)
 * ``u64``       uint64 words (vpopcntq; a 9-word row is padded to 5 uint64), uint64 accumulators
 * ``u32_tiled`` ``u32`` over tiles of 256 output pixels (accumulators stay in L1)
-* ``u32_regblk`` ``u32`` with 16-pixel register blocks (accumulate all words, store once)
+* ``u32_regblk`` ``u32`` with 16-pixel register blocks written in numba (accumulate all words,
+  store once; LLVM still keeps the block in memory)
 
 All but ``u32_256`` are compiled for 512-bit vectors (:func:`K.wide_vectors`); buffers are
 64-byte aligned as in the engine.
@@ -17,6 +21,10 @@ Sum variants, over 32 channels of n floats each (the FRN's ν²): ``vector`` (th
 :func:`tsum`, one explicit 32-float vector add per step) and ``scalar`` (the same order
 written as an element loop over the scratch array, which LLVM leaves scalar because it
 cannot prove the scratch and the input distinct). Both give the same bits (checked here).
+
+FRN rsqrt variants, over C channels of n floats (the small late layers): ``per_channel``
+(:func:`K.tsum` channel after channel) and ``multi`` (:func:`K._frn_rsqrt_multi`, partial sums
+of all channels first, then the lane sums in one loop). Same bits (checked here).
 
     python benchmarks/engine_gemm.py [--repeats 5] [--json benchmarks/results/engine_gemm.json]
 
@@ -41,13 +49,8 @@ from didymosnet.machine import machine_description
 SHAPES = [(1024, 9, 32), (256, 18, 64), (64, 36, 128)]  # (P, kw32, C_out): conv1, conv3, conv5
 
 
-@njit(error_model="numpy")
-def gemm_u32(rows, wt, P, kw, cout, acc, z):
-    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, acc, z, z, False)
-
-
-@njit(error_model="numpy")
-def gemm_u32_256(rows, wt, P, kw, cout, acc, z):
+def _four_channel(rows, wt, P, kw, cout, acc, z):
+    """The engine's previous GEMM: four output channels per pass, accumulators in memory."""
     for co in range(0, cout, 4):
         acc[:4 * P] = 0
         w0 = co * kw
@@ -62,6 +65,21 @@ def gemm_u32_256(rows, wt, P, kw, cout, acc, z):
                 acc[3 * P + p] = np.uint32(acc[3 * P + p] + K.popcount32(r ^ v3))
         for j in range(4 * P):
             z[co * P + j] = np.float32(kw * 32 - 2 * np.int64(acc[j]))
+
+
+_four_channel_inline = njit(inline="always", error_model="numpy")(_four_channel)  # body in the caller
+gemm_u32_256 = njit(error_model="numpy")(_four_channel)
+
+
+@njit(error_model="numpy")
+def gemm_tile(rows, wt, P, kw, cout, acc, z):
+    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, acc, z, z, False)
+
+
+@njit(error_model="numpy")
+def gemm_u32(rows, wt, P, kw, cout, acc, z):
+    K.wide_vectors()
+    _four_channel_inline(rows, wt, P, kw, cout, acc, z)
 
 
 @njit(error_model="numpy")
@@ -183,6 +201,13 @@ def _sum_scalar(x, C, n, lev, out):
         out[c] = tsum_scalar(x, c * n, n, lev)
 
 
+@njit(error_model="numpy")
+def _rsqrt_per_channel(z, C, n, eps, lev, r):
+    """The FRN's rsqrt(ν² + ε) channel by channel with :func:`K.tsum` (the previous engine)."""
+    for c in range(C):
+        r[c] = np.float32(1.0) / np.sqrt(K.tsum(z, c * n, n, lev, True) / np.float32(n) + eps[c])
+
+
 def _aligned(a: np.ndarray) -> np.ndarray:
     """A copy of ``a`` whose data start on a 64-byte boundary."""
     buf = np.empty(a.nbytes + 64, np.uint8)
@@ -200,13 +225,13 @@ def _time(fn, args, calls):
 
 
 def run(repeats: int = 5) -> dict:
-    """Both tables as a dict (µs per call, G binary MAC/s; sums checked bit-equal)."""
+    """The three tables as a dict (µs per call, G binary MAC/s; outputs checked bit-equal)."""
     import numba
 
     numba.set_num_threads(1)
     rng = np.random.default_rng(0)
-    gemms = {"u32": gemm_u32, "u32_256": gemm_u32_256, "u64": gemm_u64, "u32_tiled": gemm_u32_tiled,
-             "u32_regblk": gemm_u32_regblk}
+    gemms = {"tile": gemm_tile, "u32": gemm_u32, "u32_256": gemm_u32_256, "u64": gemm_u64,
+             "u32_tiled": gemm_u32_tiled, "u32_regblk": gemm_u32_regblk}
     gemm_rows = []
     for P, kw, cout in SHAPES:
         r32 = _aligned(rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32))
@@ -221,8 +246,8 @@ def run(repeats: int = 5) -> dict:
             z = np.zeros(cout * P, np.float32)
             args[name] = (r64, w64, P, kw64, cout, acc, z) if wide else (r32, w32, P, kw, cout, acc, z)
             fn(*args[name])
-        ref = args["u32"][-1].copy()
-        for name in ("u32_256", "u32_tiled", "u32_regblk"):
+        ref = args["tile"][-1].copy()
+        for name in ("u32", "u32_256", "u32_tiled", "u32_regblk"):
             gemms[name](*args[name])
             assert np.array_equal(args[name][-1], ref), name
         ts = {k: [] for k in gemms}
@@ -250,7 +275,23 @@ def run(repeats: int = 5) -> dict:
         v, s = statistics.median(ts["vector"]), statistics.median(ts["scalar"])
         sum_rows.append({"channels": 32, "n": n, "vector_us": round(v, 2), "scalar_us": round(s, 2),
                          "speedup": round(s / v, 2)})
-    return {"gemm": gemm_rows, "sum": sum_rows, "threads": 1, "repeats": repeats, "machine": machine_description()}
+    frn_rows = []
+    for C, n in ((64, 256), (128, 64), (128, 16), (128, 4)):
+        z = (rng.standard_normal(C * n) * 20).astype(np.float32)
+        eps = np.full(C, 1e-5, np.float32)
+        lev, part = np.zeros(128, np.float32), _aligned(np.zeros(32 * C, np.float32))
+        a, b = np.zeros(C, np.float32), np.zeros(C, np.float32)
+        _rsqrt_per_channel(z, C, n, eps, lev, a)
+        K._frn_rsqrt_multi(z, C, n, eps, b, part)
+        assert np.array_equal(a, b)
+        ts = {"per_channel": [], "multi": []}
+        for _ in range(repeats):
+            ts["per_channel"].append(_time(_rsqrt_per_channel, (z, C, n, eps, lev, a), 1000))
+            ts["multi"].append(_time(K._frn_rsqrt_multi, (z, C, n, eps, b, part), 1000))
+        pc, mu = statistics.median(ts["per_channel"]), statistics.median(ts["multi"])
+        frn_rows.append({"channels": C, "n": n, "per_channel_us": round(pc, 2), "multi_us": round(mu, 2),
+                         "speedup": round(pc / mu, 2)})
+    return {"gemm_variants": list(gemms), "gemm": gemm_rows, "sum": sum_rows, "frn_rsqrt": frn_rows, "threads": 1, "repeats": repeats, "machine": machine_description()}
 
 
 def main() -> None:
@@ -261,10 +302,12 @@ def main() -> None:
     res = run(a.repeats)
     for r in res["gemm"]:
         print(f"P={r['P']:5d} kw={r['kw32']:2d} cout={r['cout']:3d}  " + "  ".join(
-            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in ("u32", "u32_256", "u64", "u32_tiled",
-                                                                   "u32_regblk")))
+            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in res["gemm_variants"]))
     for r in res["sum"]:
         print(f"sum 32×{r['n']:4d}: vector {r['vector_us']:.2f} us, scalar {r['scalar_us']:.2f} us ({r['speedup']}×)")
+    for r in res["frn_rsqrt"]:
+        print(f"FRN rsqrt {r['channels']}×{r['n']:3d}: per channel {r['per_channel_us']:.2f} us, "
+              f"multi {r['multi_us']:.2f} us ({r['speedup']}×)")
     write_json(a.json, res)
 
 

@@ -99,3 +99,37 @@ def test_small_gemm_matches_gemm(P):
     K._xnor_gemm_small(rows, wtt, P, kw, cout, kw * 32, np.zeros(cout, np.uint32), b, bias, True)
     np.testing.assert_array_equal(a, b)
     assert len(np.unique(a)) > 10
+
+
+@pytest.mark.parametrize("P,cout", [(64, 37), (256, 16), (16, 130)])
+def test_register_tile_gemm_matches_numpy(P, cout):
+    """P a multiple of TILE_P runs the register tiles; channels past a multiple of TILE_M the
+    4-channel and 1-channel loops; with and without the bias epilogue."""
+    rng = np.random.default_rng(P + cout)
+    kw = 9
+    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    bias = rng.standard_normal(cout).astype(np.float32)
+    rb = np.unpackbits(rows.reshape(kw, P).T.copy().view(np.uint8), axis=1).astype(np.int64) * 2 - 1
+    wb = np.unpackbits(wt.reshape(cout, kw).view(np.uint8), axis=1).astype(np.int64) * 2 - 1
+    dot = (wb @ rb.T).astype(np.float32)
+    for epi in (False, True):
+        z = np.full(cout * P, np.nan, np.float32)
+        K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, bias, epi)
+        np.testing.assert_array_equal(z.reshape(cout, P), dot + bias[:, None] if epi else dot)
+
+
+@pytest.mark.parametrize("n", [1, 4, 16, 24, 64, 200, 256, 504])
+def test_multi_channel_frn_sum_matches_tsum(n):
+    rng = np.random.default_rng(n)
+    C = 40
+    z = (rng.standard_normal(C * n) * 30).astype(np.float32)
+    eps = rng.uniform(1e-6, 1e-3, C).astype(np.float32)
+    lev = np.zeros(128, np.float32)
+    f = np.float32
+    ref = np.array([f(1) / np.sqrt(f(f(K.tsum(z, c * n, n, lev, True)) / f(n)) + eps[c]) for c in range(C)])
+    r = np.zeros(C, np.float32)
+    K._frn_rsqrt_multi(z, C, n, eps, r, np.full(32 * C, np.nan, np.float32))
+    np.testing.assert_array_equal(r, ref)
+    naive = (1 / np.sqrt((z.reshape(C, n).astype(np.float64) ** 2).mean(1) + eps)).astype(np.float32)
+    assert n < 16 or (r != naive).any()  # float32 order matters, so the comparison can fail

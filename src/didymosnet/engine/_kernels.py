@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from llvmlite import ir
 from numba import njit, prange, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 # Layer-table columns (int64) of a binary conv layer.
@@ -27,6 +28,7 @@ from numba.extending import intrinsic
  T_NPAD, T_KK, T_WTOFF, T_FBLK) = range(17)
 N_COLS = 17
 SMALL_P = 16  # layers with at most this many output pixels use the channel-vectorised GEMM
+TILE_M, TILE_P = 8, 16  # register tile of the popcount GEMM: output channels × pixels (one zmm)
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
 PATCH = 32  # compile-time constant: fixed trip counts let LLVM vectorise the first conv
@@ -35,6 +37,8 @@ A_MAX = 34 * 34 * 8  # padded activation word planes
 ROWS_MAX = 1024 * 36  # transposed im2col words (kw · P)
 ACC_MAX = 4 * 1024  # popcount accumulators (4·P, or C_out for the small-P GEMM)
 Z_MAX = 32 * 1024 * 8  # float conv outputs (C_out · P)
+LEV_MAX = 32 * 256  # sum scratch: 32 partial sums per channel (C_out ≤ 256)
+CASCADE_N = 512  # tsum runs its level cascade from this many elements on
 
 
 @intrinsic
@@ -119,6 +123,79 @@ def vsqadd32(typingctx, dst, doff, src, soff):
     return None if sig is None else (sig, _vec_add_codegen(True))
 
 
+@intrinsic
+def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, epi):
+    """One register tile of the popcount GEMM: TILE_M output channels × TILE_P pixels.
+
+    For j < TILE_M and i < TILE_P: z[zoff + j·P + i] = float32(kk − 2·Σ_w popcount(
+    rows[roff + w·P + i] ^ wt[woff + j·kw + w])), + bias[boff + j] if ``epi`` (one float32
+    rounding, as torch). Written as LLVM IR with explicit <16 x i32> vectors: the TILE_M
+    accumulators live in registers for the whole loop over the kw words, so each row vector
+    is loaded once for TILE_M xor/popcount/add triples and nothing is stored until the end.
+    numba's loop vectoriser keeps the accumulators in memory instead (the 4-channel loop of
+    :func:`_xnor_gemm`, ~2.5× slower, ``benchmarks/engine_gemm.py``). The caller keeps every
+    index in bounds and kw ≥ 1."""
+    sig = types.void(rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, epi)
+
+    def codegen(context, builder, sig, args):
+        i32, i64 = ir.IntType(32), ir.IntType(64)
+        vi, vf = ir.VectorType(i32, TILE_P), ir.VectorType(ir.FloatType(), TILE_P)
+        data = [context.make_array(sig.args[k])(context, builder, args[k]).data for k in (0, 3, 6, 9)]
+        rp, wp, zp, bp = data
+        roff_, P_, woff_, kw_, zoff_, kk_, boff_ = (
+            context.cast(builder, args[k], sig.args[k], types.intp) for k in (1, 2, 4, 5, 7, 8, 10))
+        epi_ = context.cast(builder, args[11], sig.args[11], types.boolean)
+        ctpop = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vi, [vi]),
+                                               f"llvm.ctpop.v{TILE_P}i32")
+        lane0 = ir.Constant(i32, 0)
+        bcast = ir.Constant(ir.VectorType(i32, TILE_P), [0] * TILE_P)
+
+        def splat(x, vt):
+            u = ir.Constant(vt, ir.Undefined)
+            return builder.shuffle_vector(builder.insert_element(u, x, lane0), u, bcast)
+
+        entry = builder.basic_block
+        loop = builder.append_basic_block("xnor_tile.loop")
+        done = builder.append_basic_block("xnor_tile.done")
+        builder.branch(loop)
+        builder.position_at_end(loop)
+        w = builder.phi(i64)
+        w.add_incoming(ir.Constant(i64, 0), entry)
+        accs = []
+        for _ in range(TILE_M):
+            a = builder.phi(vi)
+            a.add_incoming(ir.Constant(vi, [0] * TILE_P), entry)
+            accs.append(a)
+        rptr = builder.gep(rp, [builder.add(roff_, builder.mul(w, P_))])
+        r = builder.load(builder.bitcast(rptr, vi.as_pointer()), align=4)
+        wrow = builder.add(woff_, w)
+        new = []
+        for j, a in enumerate(accs):
+            wv = builder.load(builder.gep(wp, [builder.add(wrow, builder.mul(kw_, ir.Constant(i64, j)))]))
+            new.append(builder.add(a, builder.call(ctpop, [builder.xor(r, splat(wv, vi))])))
+        w_next = builder.add(w, ir.Constant(i64, 1))
+        w.add_incoming(w_next, loop)
+        for a, n in zip(accs, new):
+            a.add_incoming(n, loop)
+        builder.cbranch(builder.icmp_signed("<", w_next, kw_), loop, done)
+        builder.position_at_end(done)
+        kkv = splat(builder.trunc(kk_, i32), vi)
+        one = ir.Constant(vi, [1] * TILE_P)
+        for j, a in enumerate(new):
+            v = builder.sitofp(builder.sub(kkv, builder.shl(a, one)), vf)  # exact: |kk| < 2^24
+            b = builder.load(builder.gep(bp, [builder.add(boff_, ir.Constant(i64, j))]))
+            v = builder.select(epi_, builder.fadd(v, splat(b, vf)), v)
+            zptr = builder.gep(zp, [builder.add(zoff_, builder.mul(P_, ir.Constant(i64, j)))])
+            builder.store(v, builder.bitcast(zptr, vf.as_pointer()), align=4)
+        return context.get_dummy_value()
+
+    ok = (all(isinstance(a, types.Array) and a.dtype == types.uint32 for a in (rows, wt))
+          and isinstance(z, types.Array) and z.dtype == types.float32
+          and isinstance(bias, types.Array) and bias.dtype == types.float32
+          and all(isinstance(t, types.Integer) for t in (roff, P, woff, kw, zoff, kk, boff)))
+    return (sig, codegen) if ok else None
+
+
 @njit(cache=True, error_model="numpy")
 def tsum(x, off, n, lev, square):
     """float32 sum of x[off:off+n] (of its squares, each rounded to float32, if ``square``) in
@@ -185,6 +262,38 @@ def _frn_rsqrt(z, off, n, eps, lev):
 
 
 @njit(cache=True, error_model="numpy")
+def _frn_rsqrt_multi(z, C, n, eps, r, part):
+    """r[c] = rsqrt(ν_c² + ε_c) for the C rows z[c·n:(c+1)·n] at once, n < CASCADE_N: the same
+    float32 order as :func:`tsum` (which never cascades below CASCADE_N), but the 32 partial
+    sums of every channel go to ``part`` (≥ 32·C f4) and the final, sequential lane sums run
+    channel after channel in one loop, so the CPU overlaps their dependency chains instead of
+    paying each one per channel (the small late layers: 128 channels of 4–64 pixels)."""
+    wide_vectors()
+    nv = n // 8
+    ilp = nv // 4
+    part[:32 * C] = F32(0.0)
+    for c in range(C):
+        o = c * n
+        q = c * 32
+        for i in range(ilp):
+            vsqadd32(part, q, z, o + i * 32)
+        for v in range(ilp * 4, nv):
+            for ln in range(8):
+                e = z[o + v * 8 + ln]
+                part[q + ln] = part[q + ln] + e * e
+    for c in range(C):
+        o = c * n
+        s = F32(0.0)
+        for t in range(nv * 8, n):
+            e = z[o + t]
+            s = s + e * e
+        q = c * 32
+        for ln in range(8):  # + 0 for the unused lanes when n < 8: exact
+            s = s + (((part[q + ln] + part[q + 8 + ln]) + part[q + 16 + ln]) + part[q + 24 + ln])
+        r[c] = F32(1.0) / np.sqrt(s / F32(n) + eps[c])
+
+
+@njit(cache=True, error_model="numpy")
 def _fill_border(a, wp, cw, pad, value):
     """Set the ``pad``-wide border of each of the ``cw`` (wp, wp) word planes of ``a`` to ``value``."""
     for c in range(cw):
@@ -243,13 +352,17 @@ def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, fblk, lev, words):
     stride-2 conv, so the tail reads it without a transpose.
 
     fb = [bias C | γ C | β C | ε C | τ C]; per channel t = max(γ·(z·r) + β, τ),
-    r = 1/sqrt(ν² + ε), each operation rounded to float32 as torch does."""
+    r = 1/sqrt(ν² + ε), each operation rounded to float32 as torch does. ``lev``: f4 scratch of
+    at least max(128, 32·C) (:func:`tsum`, :func:`_frn_rsqrt_multi`)."""
     wide_vectors()
     n = H * H
     r = np.empty(C, np.float32)
-    for c in range(C):
-        nu2 = tsum(z, c * n, n, lev, True) / F32(n)
-        r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
+    if n < CASCADE_N and lev.size >= 32 * C:  # (a smaller scratch takes the per-channel loop)
+        _frn_rsqrt_multi(z, C, n, fb[3 * C:4 * C], r, lev)
+    else:
+        for c in range(C):
+            nu2 = tsum(z, c * n, n, lev, True) / F32(n)
+            r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
     g = fb[C:2 * C]
     be = fb[2 * C:3 * C]
     tau = fb[4 * C:5 * C]
@@ -316,11 +429,18 @@ def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
     Four output channels per pass: each row word is loaded once for four popcounts, and the
     inner loop runs over output pixels with the weight words broadcast, so LLVM vectorises it
     to vpopcntd on 32-bit lanes (the explicit uint32 casts keep numba from widening them to 64
-    bits). Measured against 64-bit words, pixel tiles and register blocking in
-    ``benchmarks/engine_gemm.py``."""
+    bits). When P is a multiple of TILE_P, blocks of TILE_M channels run as register tiles
+    (:func:`xnor_tile`) and only the remaining channels take the 4-channel loop. Variants
+    (64-bit words, pixel tiles, numba-level register blocking) in ``benchmarks/engine_gemm.py``."""
     wide_vectors()
-    c4 = cout - cout % 4
-    for co in range(0, c4, 4):
+    c0 = 0
+    if P % TILE_P == 0:
+        c0 = cout - cout % TILE_M
+        for co in range(0, c0, TILE_M):
+            for p0 in range(0, P, TILE_P):
+                xnor_tile(rows, p0, P, wt, co * kw, kw, z, co * P + p0, kk, bias, co, epi)
+    c4 = c0 + (cout - c0) // 4 * 4
+    for co in range(c0, c4, 4):
         acc[:4 * P] = 0
         w0 = co * kw
         for w in range(kw):
@@ -472,7 +592,7 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
         acc = aligned_empty(ACC_MAX, np.uint32)
         z = aligned_empty(Z_MAX, np.float32)
         xpad = np.empty(34 * 34, np.float32)
-        lev = np.empty(128, np.float32)
+        lev = np.empty(LEV_MAX, np.float32)
         words = np.empty(1024, np.uint32)
         for n in range(ci * chunk, min(N, (ci + 1) * chunk)):
             _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, lev, words)

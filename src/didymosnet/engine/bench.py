@@ -345,7 +345,7 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
     a0, a1 = K.aligned_empty(K.A_MAX, np.uint32), K.aligned_empty(K.A_MAX, np.uint32)  # as run_trunk's
     rows, acc = K.aligned_empty(K.ROWS_MAX, np.uint32), K.aligned_empty(K.ACC_MAX, np.uint32)
     z = K.aligned_empty(K.Z_MAX, np.float32)
-    xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(128, np.float32), np.empty(1024, np.uint32)
+    xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(K.LEV_MAX, np.float32), np.empty(1024, np.uint32)
     fo, ho = np.zeros(K.Z_MAX, np.float32), np.zeros(64, np.uint8)
     out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
         rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words), 2)}]

@@ -244,7 +244,7 @@ class Engine:
                 f = np.concatenate(parts).astype(np.float32)
             P = ly["hout"] ** 2
             fits = (cin // 32 * (ly["hin"] + 2 * ly["pad"]) ** 2 <= K.A_MAX and kw * P <= K.ROWS_MAX
-                    and max(4 * P, cout) <= K.ACC_MAX and cout * P <= K.Z_MAX
+                    and max(4 * P, cout) <= K.ACC_MAX and cout * P <= K.Z_MAX and 32 * cout <= K.LEV_MAX
                     and (cout // 32) * (ly["hout"] + 2 * npad) ** 2 <= K.A_MAX)
             if not fits:
                 raise UserError(f"model {self.name!r}: layer {ly['name']} is larger than the engine's buffers")
