@@ -1,8 +1,8 @@
 """Copy trained runs' best weights into the package and write their budget record.
 
-    python scripts/install_weights.py [--runs /work/runs] [--prefix bennu_] [MODEL...]
+    python scripts/install_weights.py [--runs /work/runs] [--prefix bennu_] [--suffix _v2] [MODEL...]
 
-For each model, ``RUNS/<prefix><model>/model.pt`` (the best-validation weights that
+For each model, ``RUNS/<prefix><model><suffix>/model.pt`` (the best-validation weights that
 ``didymosnet train`` writes) is re-saved as ``src/didymosnet/weights/<model>.pt`` with
 ``train_body`` and the config file added to its metadata, and the training budget of every
 shipped file is (re)written to ``src/didymosnet/weights/BUDGET.md`` and ``budget.json``.
@@ -85,10 +85,11 @@ def main(argv=None) -> int:
     ap.add_argument("models", nargs="*", default=MODELS)
     ap.add_argument("--runs", default="/work/runs")
     ap.add_argument("--prefix", default="bennu_")
+    ap.add_argument("--suffix", default="", help="run-directory suffix (e.g. _v2 for bennu_hynet_v2)")
     ap.add_argument("--body", default="bennu", help="training body recorded in the metadata")
     a = ap.parse_args(argv)
     for m in a.models:
-        run = Path(a.runs) / f"{a.prefix}{m}"
+        run = Path(a.runs) / f"{a.prefix}{m}{a.suffix}"
         if not (run / "model.pt").is_file():
             print(f"{m}: no {run / 'model.pt'}, skipped", file=sys.stderr)
             continue

@@ -2,15 +2,19 @@
 # Train the four shipped models on rendered Bennu, two runs side by side (one thread each),
 # then copy each run's best-validation weights into the package.
 #   RUNS=/work/runs bash scripts/train_pretrained.sh        # --resume continues killed runs
+# hynet and didymosnet: configs/pretrained/bennu_<model>_v2.yaml (the 100k Bennu build, 14 epochs
+# each, side by side); didymosnet_pm and didymosnet_pmp: bennu_<model>.yaml (the first build).
 set -euo pipefail
 RUNS=${RUNS:-/work/runs}
 CONF=$(dirname "$0")/../configs/pretrained
 train_seq() {
-  for m in "$@"; do
-    didymosnet train "$CONF/bennu_$m.yaml" --run-dir "$RUNS/bennu_$m" --resume > "$RUNS/bennu_$m.log" 2>&1
+  for r in "$@"; do
+    didymosnet train "$CONF/$r.yaml" --run-dir "$RUNS/$r" --resume > "$RUNS/$r.log" 2>&1
   done
 }
 mkdir -p "$RUNS"
-train_seq didymosnet didymosnet_pmp &
-train_seq hynet didymosnet_pm &
+train_seq bennu_didymosnet_v2 bennu_didymosnet_pmp &
+train_seq bennu_hynet_v2 bennu_didymosnet_pm &
 wait
+python "$(dirname "$0")/install_weights.py" --runs "$RUNS" didymosnet_pm didymosnet_pmp
+python "$(dirname "$0")/install_weights.py" --runs "$RUNS" --suffix _v2 hynet didymosnet

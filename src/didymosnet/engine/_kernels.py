@@ -133,7 +133,7 @@ def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, e
     accumulators live in registers for the whole loop over the kw words, so each row vector
     is loaded once for TILE_M xor/popcount/add triples and nothing is stored until the end.
     numba's loop vectoriser keeps the accumulators in memory instead (the 4-channel loop of
-    :func:`_xnor_gemm`, ~2.5× slower, ``benchmarks/engine_gemm.py``). The caller keeps every
+    :func:`_xnor_gemm`, 2.0–2.5× slower, ``benchmarks/engine_gemm.py``). The caller keeps every
     index in bounds and kw ≥ 1."""
     sig = types.void(rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, epi)
 
@@ -426,15 +426,16 @@ def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
     with ``epi`` also + bias[co] (one float32 rounding, as torch).
 
     rows (kw, P) uint32 (transposed im2col), wt (C_out, kw) uint32; acc ≥ 4·P uint32.
-    Four output channels per pass: each row word is loaded once for four popcounts, and the
-    inner loop runs over output pixels with the weight words broadcast, so LLVM vectorises it
-    to vpopcntd on 32-bit lanes (the explicit uint32 casts keep numba from widening them to 64
-    bits). When P is a multiple of TILE_P, blocks of TILE_M channels run as register tiles
-    (:func:`xnor_tile`) and only the remaining channels take the 4-channel loop. Variants
-    (64-bit words, pixel tiles, numba-level register blocking) in ``benchmarks/engine_gemm.py``."""
+    When P is a multiple of TILE_P, blocks of TILE_M channels run as register tiles
+    (:func:`xnor_tile`). The remaining channels (and every channel when P is not a multiple of
+    TILE_P) take the older loop: four output channels per pass, each row word loaded once for
+    four popcounts, the inner loop over output pixels with the weight words broadcast, so LLVM
+    vectorises it to vpopcntd on 32-bit lanes (the explicit uint32 casts keep numba from
+    widening them to 64 bits), accumulators in memory. Variants (the 4-channel loop, 64-bit
+    words, pixel tiles, numba-level register blocking) in ``benchmarks/engine_gemm.py``."""
     wide_vectors()
     c0 = 0
-    if P % TILE_P == 0:
+    if P % TILE_P == 0 and kw > 0:
         c0 = cout - cout % TILE_M
         for co in range(0, c0, TILE_M):
             for p0 in range(0, P, TILE_P):
