@@ -81,6 +81,8 @@ def write_record(rows: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
+    from didymosnet.errors import UserError
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("models", nargs="*", default=MODELS)
     ap.add_argument("--runs", default="/work/runs")
@@ -93,7 +95,10 @@ def main(argv=None) -> int:
         if not (run / "model.pt").is_file():
             print(f"{m}: no {run / 'model.pt'}, skipped", file=sys.stderr)
             continue
-        print(f"{m}: {install(run, m, a.body)}")
+        try:
+            print(f"{m}: {install(run, m, a.body)}")
+        except UserError as e:  # a corrupt or foreign model.pt: one line, nothing installed
+            raise SystemExit(f"install_weights: {e}") from None
     write_record(budget_record())
     print(f"wrote {WDIR / 'BUDGET.md'}")
     return 0

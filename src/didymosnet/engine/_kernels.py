@@ -360,7 +360,7 @@ def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, fblk, lev, words):
     if n < CASCADE_N and lev.size >= 32 * C:  # (a smaller scratch takes the per-channel loop)
         _frn_rsqrt_multi(z, C, n, fb[3 * C:4 * C], r, lev)
     else:
-        for c in range(C):
+        for c in range(C):  # written out, not _frn_rsqrt: that call per channel measured 1.4–1.7× slower
             nu2 = tsum(z, c * n, n, lev, True) / F32(n)
             r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
     g = fb[C:2 * C]

@@ -74,49 +74,55 @@ _BLAS = None  # (setter, getter) once looked up
 _BLAS_LOCK = threading.Lock()
 
 
+def _blas_funcs():
+    """(setter, getter) of OpenBLAS's thread count, looked up once per process."""
+    global _BLAS
+    with _BLAS_LOCK:
+        if _BLAS is None:
+            _BLAS = _blas_thread_funcs()
+    return _BLAS
+
+
+@contextmanager
+def _blas_threads(n: int):
+    """OpenBLAS at ``n`` threads for the block, then back to its previous count (no-op when the
+    loaded BLAS has no setter)."""
+    set_fn, get_fn = _blas_funcs()
+    if set_fn is None:
+        yield
+        return
+    old = get_fn() if get_fn is not None else os.cpu_count() or 1
+    set_fn(ctypes.c_int(n))
+    try:
+        yield
+    finally:
+        set_fn(ctypes.c_int(old))
+
+
 @contextmanager
 def threads(n: int):
     """Run the block with ``n`` numba threads and ``n`` OpenBLAS threads; both are restored
     afterwards (to their previous values: a surrounding setting, e.g. a benchmark's, is kept)."""
     import numba
 
-    global _BLAS
     old = numba.get_num_threads()
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
-    with _BLAS_LOCK:
-        if _BLAS is None:
-            _BLAS = _blas_thread_funcs()
-    set_fn, get_fn = _BLAS
-    old_blas = (get_fn() if get_fn is not None else os.cpu_count() or 1) if set_fn is not None else None
-    if set_fn is not None:
-        set_fn(ctypes.c_int(n))
     try:
-        yield
+        with _blas_threads(n):
+            yield
     finally:
         numba.set_num_threads(old)
-        if set_fn is not None:
-            set_fn(ctypes.c_int(old_blas))
 
 
-_threads = threads  # the name used inside the engine
+_threads = threads  # the name used inside the engine (``describe`` has a ``threads`` argument)
 
 
-@contextmanager
 def _blas_single():
     """OpenBLAS at 1 thread for the block (restored after). The float tail's sgemms are small;
     OpenBLAS's own threads next to numba's OpenMP pool (which spins after each parallel
     region) made 2-thread describing slower than 1 thread (measured: 0.27–0.29 vs 0.23–0.25
     ms per descriptor for DidymosNet)."""
-    set_fn, get_fn = _BLAS or (None, None)
-    if set_fn is None:
-        yield
-        return
-    old = get_fn() if get_fn is not None else os.cpu_count() or 1
-    set_fn(ctypes.c_int(1))
-    try:
-        yield
-    finally:
-        set_fn(ctypes.c_int(old))
+    return _blas_threads(1)
 
 
 def _weight_matrix(w: np.ndarray) -> np.ndarray:
