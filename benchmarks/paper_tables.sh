@@ -25,6 +25,7 @@
 #   SUPERPOINT_WEIGHTS   SuperPoint weights file (without: SuperPoint is n/a)
 #   CACHE       [/tmp/didymosnet_eval_cache]  stereo feature cache
 #   SKIP_STEREO [unset]  set to 1 to rebuild only the Table 1 files (e.g. after new patch datasets)
+#   SKIP_PATCHES [unset] set to 1 to rebuild only the Table 2 files (e.g. after new weights of one net)
 #   PYTHON      [python on PATH, else /work/venv/bin/python]
 set -euo pipefail
 
@@ -35,7 +36,7 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --weights-dir) WEIGHTS_DIR="$2"; shift 2 ;;
     --label) LABEL="$2"; shift 2 ;;
-    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
     *) echo "paper_tables.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -71,12 +72,15 @@ mkdir -p "$RES" "$FIG" "$CACHE"
 SP=(); [[ -n "${SUPERPOINT_WEIGHTS:-}" ]] && SP=(--superpoint-weights "$SUPERPOINT_WEIGHTS")
 
 echo "weights dir: $WEIGHTS_DIR" >&2
+TABLES=""
+if [[ -z "${SKIP_PATCHES:-}" ]]; then
 # shellcheck disable=SC2086
 "$PY" -m didymosnet eval patches $PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
   --n-pairs "$N_PAIRS" --json "$RES/patch_table.json" --table "$RES/patch_table.md"
 TABLES="patch_table"
+fi
 [[ -z "${SKIP_STEREO:-}" ]] && TABLES="$TABLES stereo_table"
-if [[ -n "$PAPER_PATCH_FILES" ]]; then
+if [[ -n "$PAPER_PATCH_FILES" && -z "${SKIP_PATCHES:-}" ]]; then
   # shellcheck disable=SC2086
   "$PY" -m didymosnet eval patches $PAPER_PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \
     --n-pairs "$N_PAIRS" --json "$RES/patch_table_paper.json" --table "$RES/patch_table_paper.md"

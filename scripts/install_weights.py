@@ -55,7 +55,8 @@ def budget_record() -> list[dict]:
                      "patches_seen": int(m.get("steps", 0)) * 2 * int(m.get("batch_pairs", 0)),
                      "wall_s": m.get("wall_s"), "best_val_fpr95": m.get("best_val_fpr95"),
                      "machine": m.get("machine"), "config_file": m.get("config_file"),
-                     "stored_dtype": m.get("stored_dtype", "float32")})
+                     "stored_dtype": m.get("stored_dtype", "float32"),
+                     "threads": json.loads(m.get("config") or "{}").get("train", {}).get("threads")})
     return rows
 
 
@@ -67,16 +68,17 @@ def write_record(rows: list[dict]) -> None:
           "`bash scripts/train_pretrained.sh` and `python scripts/install_weights.py`.",
           "The paper trains 200 epochs on ~570k patches; these are far smaller CPU budgets.", "",
           "| file | dtype | trained on | train patches | epochs (best of) | steps | patches seen | wall (h) | "
-          "val FPR95 % | config | sha256 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "threads | val FPR95 % | config | sha256 |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         md.append(f"| {r['file']} | {r['stored_dtype']} | {r['train_body']} | {r['train_patches']} | {r['epochs_done']} "
                   f"({r['epochs_planned']}) | {r['steps']} | {r['patches_seen']} | "
-                  f"{(r['wall_s'] or 0) / 3600:.2f} | {r['best_val_fpr95']:.2f} | {r['config_file']} | "
+                  f"{(r['wall_s'] or 0) / 3600:.2f} | {r['threads'] or 'all'} | {r['best_val_fpr95']:.2f} | {r['config_file']} | "
                   f"{r['sha256'][:16]} |")
     machines = sorted({r["machine"] for r in rows if r["machine"]})
     md += ["", "Machine: " + "; ".join(machines), "",
            "`epochs (best of)`: the epoch whose validation FPR95 was best, out of the planned epochs.",
-           "`wall`: training wall time up to that epoch (two runs shared the 2 cores, one thread each).", ""]
+           "`wall`: training wall time up to that epoch. `threads`: torch threads of the run; the",
+           "one-thread runs ran two side by side on the 2 cores, the two-thread run alone.", ""]
     (WDIR / "BUDGET.md").write_text("\n".join(md))
 
 

@@ -173,16 +173,29 @@ def _model_info(name: str) -> dict:
         return {}
 
 
-def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0,
-                     max_perspective: float | None = None) -> dict:
-    """FPR95 (percent) of ``model`` on one :class:`PatchDataset` (module docstring)."""
-    from ..train.validation import pair_distances, sample_eval_pairs
+def eval_pairs(ds, n_pairs: int = 50_000, seed: int = 0, max_perspective: float | None = None):
+    """The benchmark's pairs of one dataset → (i, j, label, limit °); see the module docstring."""
+    from ..train.validation import sample_eval_pairs
 
     lim = float(max_perspective if max_perspective is not None else ds.config.get("max_perspective", 60.0))
     i, j, lab = sample_eval_pairs(ds.track, n_pairs, seed, ds.perspective, lim)
+    return i, j, lab, lim
+
+
+def pair_distances_of(ds, model: PatchModel, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Descriptor distances (len(i),) of patch pairs (i, j) of ``ds`` under ``model``."""
+    from ..train.validation import pair_distances
+
     uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
     desc = np.asarray(model.describe(ds[uniq]), np.float32)
-    d = pair_distances(desc, inv[: len(i)], inv[len(i):])
+    return pair_distances(desc, inv[: len(i)], inv[len(i):])
+
+
+def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0,
+                     max_perspective: float | None = None) -> dict:
+    """FPR95 (percent) of ``model`` on one :class:`PatchDataset` (module docstring)."""
+    i, j, lab, lim = eval_pairs(ds, n_pairs, seed, max_perspective)
+    d = pair_distances_of(ds, model, i, j)
     return {"dataset": str(ds.path), "body": dataset_body(ds), "model": model.name,
             "fpr95": 100.0 * fpr95(d, lab), "n_pairs": int(len(lab)), "n_pos": int(lab.sum()),
             "n_neg": int(len(lab) - lab.sum()), "max_perspective": lim, "seed": seed,
