@@ -43,6 +43,7 @@ from didymosnet.patches import PatchDataset  # noqa: E402
 RECALLS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.99)
 DARK_LEVEL = 4        # grey level counted as near-black (shadow or space)
 DARK_FRACTION = 0.10  # a patch is "dark" above this share of near-black pixels
+CURVE_RECALLS = np.linspace(0.3, 0.995, 60)  # the x axis of fpr_tail.png
 
 
 def dark_fraction(patches: np.ndarray) -> np.ndarray:
@@ -73,8 +74,7 @@ def body_report(ds, models, n_pairs: int, seed: int) -> tuple[dict, dict]:
                         "dark_share_all": round(float(dark.mean()), 3),
                         "fpr95_without_dark": round(100 * fpr95(d[~dark_pair], lab[~dark_pair]), 2),
                         "weights_sha": m.weights_sha}
-        curve_r = np.linspace(0.3, 0.995, 60)
-        rows[m.name]["curve"] = [round(100 * fpr95(d, lab, recall=r), 3) for r in curve_r]
+        rows[m.name]["curve"] = [round(100 * fpr95(d, lab, recall=r), 3) for r in CURVE_RECALLS]
     if "sift" in hard:
         s10 = hard["sift"] >= np.quantile(hard["sift"], 0.90)
         for name, h in hard.items():
@@ -90,7 +90,7 @@ def plot_curves(path: Path, res: dict) -> None:
     plt = _plt()
     bodies = list(res["bodies"])
     fig, axes = plt.subplots(1, len(bodies), figsize=(3.6 * len(bodies), 3.4), squeeze=False)
-    r = np.linspace(0.3, 0.995, 60) * 100
+    r = CURVE_RECALLS * 100
     for ax, b in zip(axes[0], bodies):
         for name, row in res["bodies"][b]["rows"].items():
             ax.semilogy(r, np.maximum(row["curve"], 1e-2), label=f"{name} ({row['fpr_at']['0.95']:.1f})")
@@ -150,7 +150,7 @@ def main(argv=None) -> dict:
                       "recalls": RECALLS, "dark_level": DARK_LEVEL, "dark_fraction": DARK_FRACTION},
            "machine": machine(), "bodies": {}}
     t0 = time.perf_counter()
-    first = None
+    mosaic_done = False
     for f in files:
         with PatchDataset(f) as ds:
             body = f.name.split("_")[0]
@@ -159,9 +159,10 @@ def main(argv=None) -> dict:
                 print(f"{body:8s} {name:12s} " + "  ".join(f"@{k}: {v:6.2f}" for k, v in row["fpr_at"].items())
                       + f"  dark hard/all {row['dark_share_hard']:.2f}/{row['dark_share_all']:.2f}"
                       f"  FPR95 without dark {row['fpr95_without_dark']:.2f}", flush=True)
-            if first is None and len(models) > 1:
-                first = "didymosnet" if "didymosnet" in arrays["hard"] else models[1].name
-                plot_hardest(a.figures / "fpr_tail_hardest.png", ds, arrays, first, body)
+            if not mosaic_done and len(models) > 1:
+                name = "didymosnet" if "didymosnet" in arrays["hard"] else models[1].name
+                plot_hardest(a.figures / "fpr_tail_hardest.png", ds, arrays, name, body)
+                mosaic_done = True
     res["seconds"] = round(time.perf_counter() - t0, 1)
     write_json(a.out, res)
     plot_curves(a.figures / "fpr_tail.png", res)
