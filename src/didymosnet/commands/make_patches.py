@@ -6,12 +6,19 @@ DESCRIPTION = """Detect keypoints (SIFT, or FAST for the binary models) in every
 scene, find ground-truth correspondences between image pairs within --max-perspective
 degrees from the poses and range maps (3 px, bijective, 25 % scale check), group them
 into tracks and write 32x32 patches (16 eta SIFT / 31 eta FAST) to one HDF5 file.
-Prints the number of keypoints rejected for each reason."""
+Prints the number of keypoints rejected for each reason.
+
+With --homographic the inputs are unposed real images instead (files, folders, globs, .txt
+lists, animated GIF/TIFF frames, FITS): each image and --views - 1 random homographies of it
+(with photometric changes) give exact correspondences; same file layout, same tests
+(docs/patches.md, "Real images: the homographic source")."""
 EPILOG = """example:
   didymosnet render --body bennu --n-images 40 --size 512 --out scenes/bennu --seed 0
   didymosnet make-patches scenes/bennu --out bennu_sift.h5 --seed 0
   didymosnet make-patches scenes/bennu --out bennu_fast.h5 --detector fast
   didymosnet make-patches scenes/bennu --out bennu_sift.h5 --resume   # after an interruption
+  didymosnet make-patches --homographic "$(didymosnet data tag_gif)" --frames 0-17 --mask tag \
+      --body bennu --out tag_train_sift.h5          # real SamCam frames (the training split)
 """
 
 
@@ -19,7 +26,8 @@ from ._args import angle_deg, positive_float, positive_int
 
 
 def add_arguments(p):
-    p.add_argument("scenes", nargs="+", metavar="SCENE_DIR", help="scene folders (didymosnet render output)")
+    p.add_argument("scenes", nargs="+", metavar="SCENE_DIR",
+                   help="scene folders (didymosnet render output); with --homographic: real images")
     p.add_argument("--out", required=True, metavar="FILE.h5", help="output patch file")
     p.add_argument("--detector", choices=("sift", "fast"), default="sift",
                    help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)")
@@ -33,6 +41,13 @@ def add_arguments(p):
     p.add_argument("--angle-tol", type=float, default=None, metavar="DEG",
                    help="reject correspondences whose detected orientation differs from the ground-truth "
                         "one by more than DEG degrees (default: no check, as the paper)")
+    g = p.add_argument_group("real images (--homographic)")
+    g.add_argument("--homographic", action="store_true",
+                   help="inputs are unposed real images: correspondences from random homographies")
+    g.add_argument("--views", type=positive_int, default=6, help="views per image, the image included (default 6)")
+    g.add_argument("--frames", metavar="A-B", help="frames of multi-frame files to use, 0-based, e.g. 0-17 or 0,2,4")
+    g.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (TAGSAM arm), for every image")
+    g.add_argument("--body", default="real", help="body name recorded in the file (default 'real')")
     p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted build (FILE.h5.partial)")
@@ -45,15 +60,28 @@ def run(args) -> int:
     import json
     import sys
 
+    from ..errors import UserError
     from ..patches.build import format_stats, make_patches
 
-    conf = {"detector": args.detector, "n_features": args.n_features,
-            "contrast_threshold": args.contrast_threshold,
-            "max_perspective": args.max_perspective, "max_pairs": args.max_pairs,
-            "max_px": args.max_px, "seed": args.seed, "angle_tol": args.angle_tol}
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-    stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
-                         workers=args.workers, progress=not args.quiet, log=log)
+    common = {"detector": args.detector, "n_features": args.n_features, "contrast_threshold": args.contrast_threshold,
+              "max_px": args.max_px, "seed": args.seed, "angle_tol": args.angle_tol}
+    if args.homographic:
+        from ..patches.homographic import make_homographic_patches
+
+        if args.resume or args.max_perspective != 60.0 or args.max_pairs is not None:
+            raise UserError("--resume, --max-perspective and --max-pairs are for posed scenes, not --homographic")
+        if args.views < 2:
+            raise UserError("--views must be at least 2 (the image and one warp)")
+        stats = make_homographic_patches(args.scenes, args.out, {**common, "views": args.views}, frames=args.frames,
+                                         mask=args.mask, body=args.body, overwrite=args.overwrite,
+                                         workers=args.workers, progress=not args.quiet, log=log)
+    else:
+        if args.frames or args.mask or args.views != 6 or args.body != "real":
+            raise UserError("--frames, --mask, --views and --body need --homographic")
+        conf = {**common, "max_perspective": args.max_perspective, "max_pairs": args.max_pairs}
+        stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
+                             workers=args.workers, progress=not args.quiet, log=log)
     if args.json:
         print(json.dumps(stats, indent=1))
     else:

@@ -225,6 +225,58 @@ class PatchDataset:
         self.close()
 
 
+class ConcatPatches:
+    """Several :class:`PatchDataset` s as one: rows concatenated in order, track ids offset so that
+    no two sources share a track. ``source`` (N,) int: which dataset each row came from."""
+
+    def __init__(self, datasets: list):
+        self.datasets = list(datasets)
+        sizes = [len(d) for d in self.datasets]
+        self.offsets = np.r_[0, np.cumsum(sizes)].astype(np.int64)
+        tr, off = [], 0
+        for d in self.datasets:
+            tr.append(d.track.astype(np.int64) + off)
+            off += int(d.track.max()) + 1 if len(d) else 0
+        self.track = np.concatenate(tr) if tr else np.zeros(0, np.int64)
+        self.source = np.repeat(np.arange(len(sizes)), sizes)
+        self.path = " + ".join(str(d.path) for d in self.datasets)
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def _split(self, idx):
+        idx = np.asarray(idx, np.int64)
+        s = np.searchsorted(self.offsets, idx, side="right") - 1
+        return s, idx - self.offsets[s]
+
+    def __getitem__(self, idx) -> np.ndarray:
+        idx = np.asarray(idx, np.int64)
+        if idx.ndim == 0:
+            s, j = self._split(idx)
+            return self.datasets[int(s)][int(j)]
+        s, j = self._split(idx)
+        out = np.empty((len(idx), *self.datasets[0].patches.shape[1:]), np.uint8)
+        for k in np.unique(s):
+            m = s == k
+            out[m] = self.datasets[k][j[m]]
+        return out
+
+    def perspective(self, i, j) -> np.ndarray:
+        """Degrees between the images of rows i and j; NaN across sources (never a pair)."""
+        si, ii = self._split(i)
+        sj, jj = self._split(j)
+        out = np.full(np.broadcast(si, sj).shape, np.nan)
+        for k in np.unique(si):
+            m = (si == k) & (sj == k)
+            if m.any():
+                out[m] = self.datasets[k].perspective(ii[m], jj[m])
+        return out
+
+    def close(self) -> None:
+        for d in self.datasets:
+            d.close()
+
+
 def track_pairs(track: np.ndarray, perspective_fn, max_perspective: float = 60.0):
     """All within-track patch pairs (i < j) whose perspective change ≤ ``max_perspective``.
 
@@ -266,7 +318,8 @@ class PairSampler:
     """
 
     def __init__(self, dataset: PatchDataset, batch_pairs: int = 512, max_perspective: float = 60.0,
-                 seed: int = 0, drop_last: bool = True):
+                 seed: int = 0, drop_last: bool = True, source: np.ndarray | None = None,
+                 weights: list[float] | None = None):
         self.ds = dataset
         self.batch_pairs = int(batch_pairs)
         self.seed = int(seed)
@@ -278,6 +331,25 @@ class PairSampler:
         if len(self.tracks) < self.batch_pairs and drop_last:
             raise UserError(f"{dataset.path}: only {len(self.tracks)} tracks have a pair within "
                             f"{max_perspective}°, fewer than batch_pairs={self.batch_pairs}")
+        self.per_source = None
+        if weights is not None:
+            self._init_mix(np.asarray(source), [float(w) for w in weights])
+
+    def _init_mix(self, source: np.ndarray, weights: list[float]) -> None:
+        """Fixed pairs per batch from each source: ``batch_pairs`` split by ``weights``
+        (largest remainder). ``source`` (N,) is the source of every patch row."""
+        w = np.asarray(weights, np.float64)
+        if len(w) != int(source.max()) + 1 or np.any(w < 0) or w.sum() <= 0:
+            raise UserError(f"data.weights must be {int(source.max()) + 1} non-negative numbers, not all 0; got {weights}")
+        quota = w / w.sum() * self.batch_pairs
+        n = np.floor(quota).astype(np.int64)
+        n[np.argsort(-(quota - n), kind="stable")[: self.batch_pairs - n.sum()]] += 1
+        track_src = source[self._a[self._start]]
+        self.per_source = [(int(n[k]), np.flatnonzero(track_src == k)) for k in range(len(w))]
+        for k, (nk, idx) in enumerate(self.per_source):
+            if nk > len(idx):
+                raise UserError(f"source {k} of the training data has {len(idx)} tracks with a pair, fewer than "
+                                f"its {nk} pairs per batch (weight {weights[k]}); lower its weight or the batch size")
 
     @property
     def n_pairs(self) -> int:
@@ -290,6 +362,9 @@ class PairSampler:
     def batches(self, epoch: int):
         """Yield (ia, ib) (P,) patch-index arrays for one epoch."""
         rng = np.random.default_rng([self.seed, int(epoch)])
+        if self.per_source is not None:
+            yield from self._mixed_batches(rng)
+            return
         perm = rng.permutation(len(self.tracks))
         pick = self._start[perm] + (rng.random(len(perm)) * self._count[perm]).astype(np.int64)
         a, b = self._a[pick], self._b[pick]
@@ -298,6 +373,27 @@ class PairSampler:
         P = self.batch_pairs
         for i in range(len(self)):
             yield a[i * P:(i + 1) * P], b[i * P:(i + 1) * P]
+
+    def _mixed_batches(self, rng):
+        """Batches of a weighted mix: each source walks its own permutation of its tracks (a fresh
+        one when fewer tracks are left than its share of a batch), so tracks stay distinct within a batch."""
+        streams = [[rng.permutation(idx), 0] for _, idx in self.per_source]
+        P = self.batch_pairs
+        for _ in range(len(self)):
+            parts = []
+            for k, (nk, idx) in enumerate(self.per_source):
+                if nk == 0:
+                    continue
+                perm, pos = streams[k]
+                if pos + nk > len(perm):
+                    perm, pos = rng.permutation(idx), 0
+                parts.append(perm[pos:pos + nk])
+                streams[k] = [perm, pos + nk]
+            t = np.concatenate(parts)
+            pick = self._start[t] + (rng.random(len(t)) * self._count[t]).astype(np.int64)
+            a, b = self._a[pick], self._b[pick]
+            swap = rng.random(len(pick)) < 0.5
+            yield np.where(swap, b, a)[:P], np.where(swap, a, b)[:P]
 
     def __iter__(self):
         yield from self.batches(self.epoch)

@@ -16,7 +16,8 @@ from ..errors import UserError
 DEFAULTS: dict = {
     "model": "didymosnet",
     "data": {
-        "train": None,          # patch HDF5 file (didymosnet make-patches)
+        "train": None,          # patch HDF5 file (didymosnet make-patches), or a list of them
+        "weights": None,        # with a list: share of each file in every batch (None: by track count)
         "val": None,            # separate validation file; None: split val tracks off `train`
         "val_fraction": 0.05,   # fraction of tracks held out for validation when val is None
         "val_pairs": 5000,      # positive and as many negative pairs for the per-epoch FPR95
@@ -72,6 +73,18 @@ def _check_values(c: dict) -> None:
             raise UserError(f"config {sec}.{key} must be {'an integer' if typ is int else 'a number'}, got {v!r}")
         if v != v or v < lo or (v == lo and not lo_ok):
             raise UserError(f"config {sec}.{key} must be {'≥' if lo_ok else '>'} {lo}, got {v!r}")
+    tr, w = c["data"]["train"], c["data"]["weights"]
+    if isinstance(tr, (list, tuple)):
+        if not tr or not all(isinstance(x, (str, Path)) for x in tr):
+            raise UserError(f"config data.train must be a file or a non-empty list of files, got {tr!r}")
+    elif tr is not None and not isinstance(tr, (str, Path)):
+        raise UserError(f"config data.train must be a file or a list of files, got {tr!r}")
+    if w is not None:
+        n = len(tr) if isinstance(tr, (list, tuple)) else 1
+        if not isinstance(w, (list, tuple)) or len(w) != n or \
+                not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in w) or sum(w) <= 0:
+            raise UserError(f"config data.weights must be {n} non-negative numbers (one per data.train file), "
+                            f"not all 0; got {w!r}")
     if c["data"]["val_fraction"] >= 1:
         raise UserError(f"config data.val_fraction must be < 1, got {c['data']['val_fraction']!r}")
 
@@ -113,9 +126,12 @@ def load_config(path) -> dict:
         raise UserError(f"config {path} must be a YAML mapping")
     conf = resolve_config(data)
     base = path.parent
+    def rel(v):
+        if isinstance(v, str) and not v.startswith("pretrained:") and not Path(v).is_absolute() and (base / v).exists():
+            return str((base / v).resolve())
+        return v
+
     for sec, k in (("data", "train"), ("data", "val"), ("init", "weights"), ("distill", "weights")):
         v = conf[sec][k]
-        if isinstance(v, str) and not v.startswith("pretrained:") and not Path(v).is_absolute() \
-                and (base / v).exists():
-            conf[sec][k] = str((base / v).resolve())
+        conf[sec][k] = [rel(x) for x in v] if isinstance(v, list) else rel(v)
     return conf

@@ -31,6 +31,7 @@ from ..models import build_model, prepare_patches, save_weights
 from ..models.zoo import load_model, resolve_weights_path, warm_start
 from ..nn.binary import set_binary_compute_dtype
 from ..patches import PairSampler, PatchDataset
+from ..patches.storage import ConcatPatches
 from .config import resolve_config
 from .losses import distillation_loss, total_loss
 from .validation import describe, sample_eval_pairs, validate
@@ -93,9 +94,13 @@ class Trainer:
 
     def __init__(self, conf: dict, run_dir, progress: bool = True):
         self.conf = resolve_config(conf)
-        for k in ("train", "val"):
-            if self.conf["data"][k] is not None:
-                self.conf["data"][k] = str(self.conf["data"][k])
+        d = self.conf["data"]
+        if isinstance(d["train"], (list, tuple)):
+            d["train"] = [str(x) for x in d["train"]]
+        elif d["train"] is not None:
+            d["train"] = str(d["train"])
+        if d["val"] is not None:
+            d["val"] = str(d["val"])
         self.run_dir = Path(run_dir)
         self.progress = progress
         c, d = self.conf["train"], self.conf["data"]
@@ -104,7 +109,8 @@ class Trainer:
         if c["threads"]:
             torch.set_num_threads(int(c["threads"]))
         self.device = _device(c["device"])
-        self.ds = PatchDataset(d["train"])
+        files = d["train"] if isinstance(d["train"], list) else [d["train"]]
+        self.ds = PatchDataset(files[0]) if len(files) == 1 else ConcatPatches([PatchDataset(f) for f in files])
         if d["val"]:
             self.train_set = _TrackSubset(self.ds, np.ones(len(self.ds), bool))
             self.val_ds = PatchDataset(d["val"])
@@ -116,8 +122,10 @@ class Trainer:
             val_track, val_get, val_persp = vs.track, vs.__getitem__, vs.perspective
         if d["max_patches"]:
             self.train_set = self._limit_tracks(int(d["max_patches"]), c["seed"])
+        source = getattr(self.ds, "source", np.zeros(len(self.ds), np.int64))[self.train_set.index]
         self.sampler = PairSampler(self.train_set, batch_pairs=c["batch_pairs"],
-                                   max_perspective=d["max_perspective"], seed=c["seed"])
+                                   max_perspective=d["max_perspective"], seed=c["seed"],
+                                   source=source, weights=d["weights"])
         self.val_pairs = sample_eval_pairs(val_track, d["val_pairs"], seed=c["seed"],
                                            perspective_fn=val_persp, max_perspective=d["max_perspective"])
         self.val_get = val_get
