@@ -1,13 +1,20 @@
 """Real-image SfM check: the bundled OSIRIS-REx TAG frames through extract → match → to-colmap → pycolmap.
 
-    python benchmarks/tag_colmap.py [--features sift,orb,...] [--masks tag,none] [--weights-dir DIR]
-                                    [--n-features 2000] [--out benchmarks/results/tag_colmap.json]
+    python benchmarks/tag_colmap.py [--frames heldout|demo] [--features sift,orb,dog+didymosnet@W.pt,...]
+                                    [--masks tag,none] [--weights-dir DIR] [--n-features 2000]
+                                    [--out benchmarks/results/tag_colmap.json]
 
-For each feature and mask: `extract` (the library call of the command) on the 9 bundled 400×400
-SamCam frames (``didymosnet.data.tag_frames``), exhaustive `match` with F-RANSAC verification
+Frames: ``heldout`` (default) = the 10 held-out frames 22, 24, …, 40 of the bundled TAG sequence
+(``didymosnet.data.TAG_HELDOUT_FRAMES``; no shipped weights train on frames after 17, see
+src/didymosnet/data/orex_tag_sequence/SOURCES.md); ``demo`` = the 9 demo frames 0, 5, …, 40
+(``didymosnet.data.tag_frames``; frames 0–17 of them are training frames of the real-image weights).
+A feature ``NAME@FILE`` uses that weights file (reported as ``NAME@<file name>``).
+
+For each feature and mask: `extract` (the library call of the command) on the 400×400
+SamCam frames, exhaustive `match` with F-RANSAC verification
 (5 px), `to-colmap`, then ``pycolmap.incremental_mapping`` with its default options (random seed
 0, one thread, so that reruns give the same reconstruction). Reported:
-mean putative matches and F-RANSAC inliers per pair (36 pairs), registered frames (of 9),
+mean putative matches and F-RANSAC inliers per pair (45 or 36 pairs), registered frames (of 10 or 9),
 3-D points and mean track length of the largest reconstruction, and the wall time per feature.
 ``--masks tag`` masks the static TAGSAM arm (lower left); ``none`` shows what it does to the counts.
 A feature with no weights available (``--weights-dir`` without its file) is reported as such.
@@ -30,10 +37,24 @@ from _common import write_json  # noqa: E402
 FEATURES = ["sift", "orb", "dog+didymosnet", "fast+didymosnet_pm", "fast+didymosnet_pmp"]
 
 
-def run_one(feature: str, mask: str, n_features: int, weights, work: Path) -> dict:
+def frame_dir(which: str, work: Path) -> Path:
+    """The folder of the frames to use: the bundled demo folder, or the held-out frames written as PNG."""
+    from didymosnet.data import TAG_DIR, TAG_HELDOUT_FRAMES, tag_sequence
+
+    if which == "demo":
+        return TAG_DIR
+    import cv2
+
+    d = work / "heldout"
+    d.mkdir(parents=True, exist_ok=True)
+    for k, img in zip(TAG_HELDOUT_FRAMES, tag_sequence(TAG_HELDOUT_FRAMES)):
+        cv2.imwrite(str(d / f"tag_{k:02d}.png"), img)
+    return d
+
+
+def run_one(feature: str, mask: str, n_features: int, weights, work: Path, images: Path) -> dict:
     import pycolmap
 
-    from didymosnet.data import TAG_DIR
     from didymosnet.tools.colmap_export import export_colmap
     from didymosnet.tools.extract import extract_features
     from didymosnet.tools.h5files import read_matches
@@ -41,7 +62,7 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path) -> di
 
     t0 = time.perf_counter()
     feats, mats, db = work / "feats.h5", work / "matches.h5", work / "db.db"
-    extract_features([TAG_DIR], feats, feature=feature, n_features=n_features, weights=weights, overwrite=True,
+    extract_features([images], feats, feature=feature, n_features=n_features, weights=weights, overwrite=True,
                      progress=False, mask=None if mask == "none" else mask, log=lambda m: None)
     match_features(feats, mats, exhaustive=True, verify_method="fundamental", ransac_px=5.0, overwrite=True,
                    progress=False, log=lambda m: None)
@@ -56,11 +77,12 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path) -> di
     opts = pycolmap.IncrementalPipelineOptions()
     opts.num_threads = 1  # with a fixed seed: the same reconstruction on every run
     opts.random_seed = 0
-    recs = pycolmap.incremental_mapping(str(db), str(TAG_DIR), str(out), options=opts)
+    recs = pycolmap.incremental_mapping(str(db), str(images), str(out), options=opts)
     best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
     return {"feature": feature, "mask": mask, "n_features": n_features, "pairs": len(m),
             "mean_putative": float(np.mean(put)) if put else 0.0, "mean_inliers": float(np.mean(inl)) if inl else 0.0,
-            "registered": 0 if best is None else int(best.num_reg_images()), "frames": 9,
+            "registered": 0 if best is None else int(best.num_reg_images()),
+            "frames": len(list(images.glob("*.png"))),
             "points": 0 if best is None else int(best.num_points3D()),
             "mean_track_length": 0.0 if best is None or best.num_points3D() == 0 else float(best.compute_mean_track_length()),
             "n_models": len(recs), "wall_s": round(time.perf_counter() - t0, 1)}
@@ -83,6 +105,7 @@ def main(argv=None) -> int:
     from didymosnet.machine import machine_description
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", choices=("heldout", "demo"), default="heldout")
     ap.add_argument("--features", default=",".join(FEATURES))
     ap.add_argument("--masks", default="tag,none")
     ap.add_argument("--n-features", type=int, default=2000)
@@ -92,24 +115,32 @@ def main(argv=None) -> int:
     if a.n_features < 1:
         raise SystemExit("tag_colmap: --n-features must be ≥ 1")
     rows = []
-    for feat in [f for f in a.features.split(",") if f]:
-        weights = None
-        if "+" in feat and a.weights_dir is not None:
+    frames_td = tempfile.TemporaryDirectory()
+    images = frame_dir(a.frames, Path(frames_td.name))
+    for spec in [f for f in a.features.split(",") if f]:
+        feat, _, wfile = spec.partition("@")
+        weights = Path(wfile) if wfile else None
+        if weights is None and "+" in feat and a.weights_dir is not None:
             weights = a.weights_dir / f"{feat.split('+', 1)[1]}.pt"
+        label = f"{feat}@{weights.name}" if wfile else feat
         for mask in [m for m in a.masks.split(",") if m]:
             with tempfile.TemporaryDirectory() as td:
                 try:
-                    r = run_one(feat, mask, a.n_features, weights, Path(td))
+                    r = run_one(feat, mask, a.n_features, weights, Path(td), images)
                 except UserError as e:
                     r = {"feature": feat, "mask": mask, "error": str(e)}
+            r["feature"] = label
+            r["frames_set"] = a.frames
             rows.append(r)
             print(table([r]).splitlines()[-1], flush=True)
     res = {"rows": rows, "machine": machine_description(), "weights_dir": str(a.weights_dir or "shipped"),
            "command": "python benchmarks/tag_colmap.py " + " ".join(argv if argv is not None else sys.argv[1:])}
     write_json(a.out, res)
     md = a.out.with_suffix(".md")
-    md.write_text(f"TAG frames (9 bundled, 36 pairs), {a.n_features} features, weights: {res['weights_dir']}\n\n"
+    frames_txt = "10 held-out frames 22, 24, …, 40, 45 pairs" if a.frames == "heldout" else "9 demo frames, 36 pairs"
+    md.write_text(f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']}\n\n"
                   + table(rows))
+    frames_td.cleanup()
     print(f"wrote {md}")
     return 0
 

@@ -19,6 +19,7 @@ from didymosnet.data import tag_frames
 from didymosnet.features.extractors import get_extractor
 from didymosnet.features.io import read_gray
 from didymosnet.tools import h5files
+from didymosnet.tools.h5files import _text
 
 
 def _cli(*argv):
@@ -30,11 +31,11 @@ def test_roundtrip_layout(tmp_path, capsys):
     assert _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "300", "--out", out,
                 "--quiet") == 0
     with h5py.File(out) as f:
-        assert f.attrs["feature"] == "sift" and f.attrs["version"] == "sift"
+        assert _text(f.attrs["feature"]) == "sift" and _text(f.attrs["version"]) == "sift"
         assert sorted(f) == ["tag_00.png", "tag_05.png"]  # keyed by path relative to the root
         g = f["tag_00.png"]
         kp, d = g["keypoints"][()], g["descriptors"][()].T  # stored (D, N) as hloc
-        assert f.attrs["descriptor_layout"] == "D,N"
+        assert _text(f.attrs["descriptor_layout"]) == "D,N"
         assert kp.shape == (300, 2) and kp.dtype == np.float32
         assert d.shape == (300, 128) and d.dtype == np.float32
         assert g["scales"].shape == g["scores"].shape == (300,)
@@ -69,7 +70,7 @@ def test_skip_existing_and_refuse_other_feature(tmp_path, capsys):
     # --overwrite replaces the file with the new feature
     assert _cli("extract", *frames, "--features", "orb", "--out", out, "--overwrite", "--quiet") == 0
     with h5py.File(out) as f:
-        assert f.attrs["feature"] == "orb" and f["tag_00.png/descriptors"].dtype == np.uint8
+        assert _text(f.attrs["feature"]) == "orb" and f["tag_00.png/descriptors"].dtype == np.uint8
 
 
 def test_refuse_other_model_version(tmp_path, capsys):

@@ -12,6 +12,7 @@ from didymosnet.cli import main
 from didymosnet.data import tag_frames
 from didymosnet.tools import h5files
 from didymosnet.tools.matching import make_pairs, verify
+from didymosnet.tools.h5files import _text
 
 
 def _cli(*argv):
@@ -33,7 +34,7 @@ def test_matches_layout_and_verification(feats, tmp_path):
     raw = tmp_path / "raw.h5"
     assert _cli("match", feats, "--sequential", "1", "--out", raw, "--quiet") == 0
     with h5py.File(out) as f, h5py.File(raw) as g, h5py.File(feats) as ff:
-        assert f.attrs["feature"] == "sift"
+        assert _text(f.attrs["feature"]) == "sift"
         grp = f["tag_00.png/tag_05.png"]  # hloc pair key name0/name1
         m0, s0 = grp["matches0"][()], grp["matching_scores0"][()]
         assert m0.shape == (len(ff["tag_00.png/keypoints"]),) and m0.dtype == np.int32

@@ -13,6 +13,7 @@ from didymosnet.cli import main
 from didymosnet.data import tag_frames
 from didymosnet.features.match import match_mutual_nn
 from didymosnet.tools import h5files
+from didymosnet.tools.h5files import _text
 
 
 def names_to_pair(name0, name1, separator="/"):  # hloc.utils.io
@@ -87,4 +88,4 @@ def test_old_layout_files_still_read(tmp_path):
     assert main(["extract", str(tag_frames()[0]), "--features", "sift", "--n-features", "50", "--out", str(old),
                  "--quiet", "--overwrite"]) == 0
     with h5py.File(old) as f:
-        assert f.attrs["descriptor_layout"] == "D,N" and "a.png" not in f
+        assert _text(f.attrs["descriptor_layout"]) == "D,N" and "a.png" not in f

@@ -10,6 +10,7 @@ from didymosnet.cli import main
 from didymosnet.data import tag_frames
 from didymosnet.errors import UserError
 from didymosnet.outputs import atomic_dir, atomic_output, check_output, partial_path
+from didymosnet.tools.h5files import _text
 
 
 def _sha(p):
@@ -80,7 +81,7 @@ def test_extract_never_replaces_a_foreign_h5_without_overwrite(tmp_path, capsys)
     assert _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out,
                 "--overwrite", "--quiet") == 0
     with h5py.File(out) as f:
-        assert f.attrs["feature"] == "sift" and "tag_00.png" in f
+        assert _text(f.attrs["feature"]) == "sift" and "tag_00.png" in f
     assert not partial_path(out).exists()
 
 
@@ -142,7 +143,7 @@ def test_track_out_needs_overwrite(tmp_path, capsys):
     assert _cli("track", *frames, "--features", "orb", "--n-features", "200", "--out", out, "--quiet",
                 "--overwrite") == 0
     with h5py.File(out) as f:
-        assert f.attrs["feature"] == "orb"
+        assert _text(f.attrs["feature"]) == "orb"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.h5"]  # no .partial left behind
 
 

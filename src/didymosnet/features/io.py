@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import glob as _glob
 from contextlib import contextmanager
+import struct
 from pathlib import Path
 from typing import Iterable
 
@@ -290,6 +291,7 @@ def read_frames(path: str | Path, stretch: bool = True) -> list[np.ndarray]:
     except UserError:
         raise
     except (UnidentifiedImageError, OSError, ValueError, EOFError, TypeError, IndexError, KeyError, MemoryError,
+            struct.error,
             Image.DecompressionBombError) as e:
         first = (str(e).splitlines() or [type(e).__name__])[0][:160]
         raise UserError(f"cannot read image frames from {path}: {first}") from None

@@ -127,6 +127,23 @@ class PatchWriter:
             _append(self.f["edges"][k], fields[k])
 
 
+def _read_attrs(f, path) -> dict:
+    """All file attributes; text ones through :func:`didymosnet.tools.h5files.get_texts` (a damaged
+    variable-length string makes libhdf5 loop for ever; it is read in a child with a timeout)."""
+    import h5py
+
+    from ..tools.h5files import get_texts
+
+    out, text = {}, []
+    for k in f.attrs:
+        if h5py.check_string_dtype(f.attrs.get_id(k).dtype) is not None:
+            text.append(k)
+        else:
+            out[k] = f.attrs[k]
+    out.update(zip(text, get_texts([(f, k) for k in text], path)))
+    return out
+
+
 class PatchDataset:
     """A patch file opened for training/evaluation.
 
@@ -148,9 +165,10 @@ class PatchDataset:
             raise UserError(f"cannot open patch file {self.path}: {e}") from None
         f = self._f
         try:
-            if f.attrs.get("format") != FORMAT:
+            self.attrs = _read_attrs(f, self.path)
+            if self.attrs.get("format") != FORMAT:
                 raise UserError(f"{self.path} is not a didymosnet patch file")
-            if not bool(f.attrs.get("complete", False)) and not allow_incomplete:
+            if not bool(self.attrs.get("complete", False)) and not allow_incomplete:
                 raise UserError(f"{self.path} is incomplete (interrupted build); finish it with "
                                 f"`didymosnet make-patches ... --resume`")
             self._read(f, in_memory)
@@ -166,7 +184,6 @@ class PatchDataset:
         """Read and check the layout: every per-patch field has one row per patch, indices in range."""
         import h5py
 
-        self.attrs = {k: f.attrs[k] for k in f.attrs}
         self.config = json.loads(self.attrs.get("config", "{}"))
         self.stats = json.loads(self.attrs.get("stats", "{}"))
         pds = f["patches"]

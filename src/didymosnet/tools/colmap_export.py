@@ -40,7 +40,7 @@ def _export(features, matches, database: Path, intrinsics) -> dict:
     if not feats["feature"] or not feats["images"]:
         raise UserError(f"{features} holds no image features (not a file written by `didymosnet extract`)")
     with h5files.open_h5(matches) as f:
-        mv = str(f.attrs.get("version", ""))
+        mv = h5files.get_text(f, "version", matches, "")
         is_matches = "features_file" in f.attrs
     if not is_matches:
         raise UserError(f"{matches} is not a matches file (written by `didymosnet match`)")

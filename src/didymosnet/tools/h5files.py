@@ -28,6 +28,11 @@ replaced by ``-`` (as hloc's ``names_to_pair``)::
     <pair>/scores0           alias (hard link) of matching_scores0
     attrs: name0, name1, n_putative, n_inliers (−1 when not verified), verify, ransac_px
 
+Text attributes are written as fixed-length UTF-8 strings (:func:`set_text`), stored inside the
+object header: a variable-length string points into the file's global heap, and libhdf5 can loop
+for ever reading one whose heap is damaged. Variable-length ones (older files, other tools) are
+still read, in a forked child with a timeout (:func:`get_texts`).
+
 Crash safety: every group is written under a temporary key (``_tmp/...``) and renamed when
 complete, and the file is closed after each image, so a killed run leaves a readable file
 whose groups are all complete; a rerun deletes leftovers and continues.
@@ -45,6 +50,107 @@ from ..errors import UserError
 KEYPOINT_CONVENTION = "opencv: top-left pixel centre at (0, 0), x right, y down, original pixels"
 DESCRIPTOR_LAYOUT = "D,N"  # hloc's; files without the attribute are the older (N, D)
 TMP = "_tmp"
+
+
+def set_text(attrs, key: str, value) -> None:
+    """Store ``value`` (str) as a fixed-length UTF-8 string attribute (inline, no heap)."""
+    import h5py
+
+    b = str(value).encode("utf-8")
+    attrs.create(key, np.array(b or b"\0", dtype=f"S{max(1, len(b))}"), dtype=h5py.string_dtype("utf-8", max(1, len(b))))
+
+
+def _text(v) -> str:
+    if isinstance(v, np.ndarray) and v.shape == ():
+        v = v[()]
+    if isinstance(v, (bytes, np.bytes_)):
+        return bytes(v).rstrip(b"\0").decode("utf-8", "replace")
+    return str(v)
+
+
+def _is_vlen(obj, key) -> bool:
+    import h5py
+
+    info = h5py.check_string_dtype(obj.attrs.get_id(key).dtype)
+    return info is not None and info.length is None
+
+
+VLEN_TIMEOUT_S = 10.0
+
+
+def get_texts(items, path, timeout: float = VLEN_TIMEOUT_S) -> list:
+    """Text values of attributes ``items`` [(h5py object, key)]: None where absent.
+
+    Fixed-length strings and numbers are read here. Variable-length strings are read all
+    together in a forked child that must answer within ``timeout`` seconds; otherwise the file
+    is reported as damaged (one UserError line) instead of hanging in libhdf5."""
+    out, slow = [], []
+    for i, (obj, key) in enumerate(items):
+        try:
+            if key not in obj.attrs:
+                out.append(None)
+                continue
+            if _is_vlen(obj, key):
+                out.append(None)
+                slow.append(i)
+                continue
+            out.append(_text(obj.attrs[key]))
+        except (RuntimeError, OSError, KeyError, ValueError, TypeError) as e:
+            raise UserError(f"{path}: damaged attribute {key!r} ({type(e).__name__})") from None
+    if slow:
+        vals = _read_in_child([items[i] for i in slow], path, timeout)
+        for i, v in zip(slow, vals):
+            out[i] = v
+    return out
+
+
+def get_text(obj, key: str, path, default=None):
+    """One text attribute (see :func:`get_texts`); ``default`` when absent."""
+    v = get_texts([(obj, key)], path)[0]
+    return default if v is None else v
+
+
+def _read_in_child(items, path, timeout: float) -> list:
+    import os
+    import select
+    import signal
+
+    if not hasattr(os, "fork"):  # no fork (Windows): read directly
+        return [_text(obj.attrs[key]) for obj, key in items]
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: read, answer, exit without cleanup
+        try:
+            os.close(r)
+            data = json.dumps([_text(obj.attrs[key]) for obj, key in items]).encode()
+        except BaseException as e:  # noqa: BLE001
+            data = ("\0" + type(e).__name__).encode()
+        try:
+            while data:
+                data = data[os.write(w, data):]
+        finally:
+            os._exit(0)
+    os.close(w)
+    import time
+
+    chunks, deadline = [], time.monotonic() + timeout
+    try:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([r], [], [], left)[0]:
+                os.kill(pid, signal.SIGKILL)
+                raise UserError(f"{path}: damaged HDF5 file (a string attribute did not read in {timeout:g} s)")
+            b = os.read(r, 65536)
+            if not b:
+                break
+            chunks.append(b)
+    finally:
+        os.close(r)
+        os.waitpid(pid, 0)
+    data = b"".join(chunks)
+    if not data or data.startswith(b"\0"):
+        raise UserError(f"{path}: damaged string attribute ({data[1:].decode(errors='replace') or 'no answer'})")
+    return json.loads(data)
 
 
 def open_h5(path, mode="r"):
@@ -95,7 +201,7 @@ def _commit_group(f, key: str, data: dict, attrs: dict | None = None, links: dic
     for a, b in (links or {}).items():
         g[a] = g[b]
     for k, v in (attrs or {}).items():
-        g.attrs[k] = v
+        _set_attr(g.attrs, k, v)
     if key in f:
         del f[key]
     parent = key.rpartition("/")[0]
@@ -114,17 +220,17 @@ def cleanup(f) -> None:
 
 def check_header(f, path, feature: str, version: str, what="features") -> None:
     """Refuse to mix files of different features/models (one clear line)."""
-    have_f, have_v = f.attrs.get("feature"), f.attrs.get("version")
+    have_f, have_v = get_texts([(f, "feature"), (f, "version")], path)
     if have_f is None:
         return
-    if str(have_f) != feature or str(have_v) != version:
+    if have_f != feature or have_v != version:
         raise UserError(f"{path} holds {what} of {have_f} ({have_v}), not {feature} ({version}); "
                         "use another --out or --overwrite")
 
 
 def write_features(f, name: str, kp_xy, scales, scores, descriptors, image_size) -> None:
     """Write one image group completely (see module docstring for shapes)."""
-    if str(f.attrs.get("descriptor_layout", "")) != DESCRIPTOR_LAYOUT:
+    if get_text(f, "descriptor_layout", f.filename, "") != DESCRIPTOR_LAYOUT:
         raise UserError(f"{f.filename}: write_header first (descriptor layout)")
     _commit_group(f, name, {
         "keypoints": np.asarray(kp_xy, np.float32).reshape(-1, 2),
@@ -171,10 +277,7 @@ def read_image_features(f, name: str, path, keys=FEATURE_KEYS) -> dict:
         raise UserError(f"{where}: damaged group ({type(e).__name__})") from None
     if g is None:
         raise UserError(f"{where}: no such image group")
-    try:
-        dn = str(f.attrs.get("descriptor_layout", "")) == DESCRIPTOR_LAYOUT
-    except (RuntimeError, OSError, KeyError, ValueError) as e:
-        raise UserError(f"{path}: damaged file attributes ({type(e).__name__})") from None
+    dn = get_text(f, "descriptor_layout", path, "") == DESCRIPTOR_LAYOUT
     out = {}
     n = None
     for k in keys:
@@ -211,11 +314,8 @@ def read_image_features(f, name: str, path, keys=FEATURE_KEYS) -> dict:
 def read_features(path) -> dict:
     """Whole features file → {"feature", "version", "images": {name: {dataset: array}}} (validated)."""
     with open_h5(path) as f:
-        try:
-            out = {"feature": str(f.attrs.get("feature", "")), "version": str(f.attrs.get("version", "")),
-                   "images": {}}
-        except (RuntimeError, OSError, KeyError, ValueError) as e:
-            raise UserError(f"{path}: damaged file attributes ({type(e).__name__})") from None
+        feature, version = get_texts([(f, "feature"), (f, "version")], path)
+        out = {"feature": feature or "", "version": version or "", "images": {}}
         for n in list_groups(f):
             out["images"][n] = read_image_features(f, n, path)
     return out
@@ -231,11 +331,18 @@ def write_matches(f, name0, name1, matches0, scores0, attrs: dict) -> None:
                   attrs={"name0": name0, "name1": name1, **attrs}, links={"scores0": "matching_scores0"})
 
 
+def _set_attr(attrs, k, v) -> None:
+    if isinstance(v, str):
+        set_text(attrs, k, v)
+    else:
+        attrs[k] = v
+
+
 def read_matches(path) -> dict:
     """Matches file → {(name0, name1): {"matches0", "matching_scores0", attrs...}}."""
     import h5py
 
-    out = {}
+    groups = []
     with open_h5(path) as f:
         def visit(name, obj):
             if isinstance(obj, h5py.Group) and "matches0" in obj and not name.startswith(TMP):
@@ -247,14 +354,21 @@ def read_matches(path) -> dict:
                 if "name0" not in obj.attrs or "name1" not in obj.attrs:
                     raise UserError(f"{where}: no name0/name1 attributes")
                 d = {"matches0": m0, "matching_scores0": sc}
-                d.update({k: (v.item() if hasattr(v, "item") else v) for k, v in obj.attrs.items()})
-                out[(_text(obj.attrs["name0"]), _text(obj.attrs["name1"]))] = d
+                text = []
+                for k in obj.attrs:
+                    if h5py.check_string_dtype(obj.attrs.get_id(k).dtype) is not None:
+                        text.append(k)
+                    else:
+                        v = obj.attrs[k]
+                        d[k] = v.item() if hasattr(v, "item") else v
+                groups.append((d, obj, text))
         visit_items(f, visit)
+        vals = iter(get_texts([(obj, k) for _, obj, text in groups for k in text], path))
+        out = {}
+        for d, _, text in groups:
+            d.update({k: next(vals) for k in text})
+            out[(d["name0"], d["name1"])] = d
     return out
-
-
-def _text(v) -> str:
-    return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
 
 
 def matches_to_pairs(matches0: np.ndarray) -> np.ndarray:
@@ -264,16 +378,16 @@ def matches_to_pairs(matches0: np.ndarray) -> np.ndarray:
 
 
 def write_header(f, feature: str, version: str, **extra) -> None:
-    f.attrs["feature"] = feature
-    f.attrs["version"] = version
-    f.attrs["keypoint_convention"] = KEYPOINT_CONVENTION
+    set_text(f.attrs, "feature", feature)
+    set_text(f.attrs, "version", version)
+    set_text(f.attrs, "keypoint_convention", KEYPOINT_CONVENTION)
     if "descriptor_layout" not in f.attrs:
         if list_groups(f):  # an old (N, D) file being extended: keep its layout
             raise UserError(f"{f.filename} holds features in the old (N, D) descriptor layout; "
                             "extract into a new file (or pass --overwrite)")
-        f.attrs["descriptor_layout"] = DESCRIPTOR_LAYOUT
+        set_text(f.attrs, "descriptor_layout", DESCRIPTOR_LAYOUT)
     for k, v in extra.items():
-        f.attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
+        _set_attr(f.attrs, k, v if isinstance(v, (str, int, float)) else json.dumps(v))
 
 
 def resolve_out(path: Path, overwrite: bool) -> None:
@@ -300,16 +414,15 @@ def file_state(path, feature: str, version: str, kind: str = "features") -> str:
     marker = "keypoint_convention" if kind == "features" else "features_file"
     try:
         with h5py.File(path, "r") as f:
-            have_f, have_v = f.attrs.get("feature"), f.attrs.get("version")
+            have_f, have_v, layout = get_texts([(f, "feature"), (f, "version"), (f, "descriptor_layout")], path)
             ours = have_f is not None and marker in f.attrs
-            layout = f.attrs.get("descriptor_layout")
     except Exception:  # noqa: BLE001 - damaged or not HDF5: not ours
         return "foreign"
     if not ours:
         return "foreign"
-    if (str(have_f), str(have_v)) != (feature, version):
+    if (have_f, have_v) != (feature, version):
         return "other"
-    if kind == "features" and (layout is None or str(layout) != DESCRIPTOR_LAYOUT):
+    if kind == "features" and layout != DESCRIPTOR_LAYOUT:
         return "old"
     return "same"
 
@@ -320,7 +433,7 @@ def refusal(path, state: str, feature: str, version: str, what: str = "features"
         import h5py
 
         with h5py.File(path, "r") as f:
-            have = f"{f.attrs.get('feature')} ({f.attrs.get('version')})"
+            have = "{} ({})".format(*get_texts([(f, "feature"), (f, "version")], path))
         return f"{path} holds {what} of {have}, not {feature} ({version}); use another --out or --overwrite"
     if state == "old":
         return f"{path} holds {what} in the old (N, D) descriptor layout; use another --out or --overwrite"

@@ -188,7 +188,7 @@ def match_features(features, out, pairs=None, sequential=None, exhaustive=False,
     out = Path(out)
     h5files.resolve_out(out, overwrite)
     with h5files.open_h5(features) as ff:
-        feature, version = str(ff.attrs.get("feature", "")), str(ff.attrs.get("version", ""))
+        feature, version = (v or "" for v in h5files.get_texts([(ff, "feature"), (ff, "version")], features))
         names = h5files.list_groups(ff)
     if not feature:
         raise UserError(f"{features} is not a didymosnet features file (no 'feature' attribute)")

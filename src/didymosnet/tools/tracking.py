@@ -165,12 +165,15 @@ def write_tracks(tr: Tracks, out, overwrite: bool = False) -> None:
 
     from ..outputs import atomic_output
 
+    from .h5files import set_text
+
     with atomic_output(out, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs["feature"] = tr.feature
-        f.attrs["version"] = tr.version
+        set_text(f.attrs, "feature", tr.feature)
+        set_text(f.attrs, "version", tr.version)
         f.attrs["n_frames"] = len(tr.frame_names)
-        f.attrs["stats"] = json.dumps(track_stats(tr))
-        f.create_dataset("frame_names", data=np.array(tr.frame_names, dtype=object), dtype=h5py.string_dtype())
+        set_text(f.attrs, "stats", json.dumps(track_stats(tr)))
+        names = [n.encode("utf-8") for n in tr.frame_names]  # fixed-length: no global heap to damage
+        f.create_dataset("frame_names", data=np.array(names, dtype=f"S{max([1, *map(len, names)])}"))
         for i, (k, t) in enumerate(zip(tr.keypoints, tr.track_ids)):
             g = f.create_group(f"frames/{i:04d}")
             g.create_dataset("keypoints", data=k.astype(np.float32))
@@ -188,7 +191,7 @@ def read_tracks(path) -> Tracks:
     from . import h5files
 
     with h5files.open_h5(path) as f:
-        names = [x.decode() if isinstance(x, bytes) else str(x) for x in f["frame_names"][()]]
+        names = [h5files._text(x) for x in f["frame_names"][()]]
         kps, ids, npu, nin = [], [], [], []
         for i in range(len(names)):
             g = f[f"frames/{i:04d}"]
@@ -196,4 +199,5 @@ def read_tracks(path) -> Tracks:
             ids.append(g["track_ids"][()])
             npu.append(int(g.attrs["n_putative"]))
             nin.append(int(g.attrs["n_inliers"]))
-        return Tracks(names, kps, ids, npu, nin, str(f.attrs["feature"]), str(f.attrs["version"]))
+        feature, version = h5files.get_texts([(f, "feature"), (f, "version")], path)
+        return Tracks(names, kps, ids, npu, nin, feature or "", version or "")
