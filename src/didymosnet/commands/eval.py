@@ -58,6 +58,8 @@ def add_arguments(p):
     sp.add_argument("--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: shipped)")
     sp.add_argument("--superpoint-weights", metavar="FILE", help="SuperPoint weights; without, SuperPoint is n/a")
     sp.add_argument("--max-pairs", type=nonneg_int, default=100, help="pairs per scene, 0 = all (default 100)")
+    sp.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
+                    "(a running scheduler; workers need the same paths); docs/cluster.md")
     sp.add_argument("--max-perspective", type=angle_deg, default=60.0, help="deg (default 60)")
     sp.add_argument("--min-overlap", type=float, default=0.1, help="covisible fraction (default 0.1)")
     sp.add_argument("--ransac-iters", type=positive_int, default=1000, help="RANSAC iteration cap (default 1000, OpenCV's)")
@@ -96,7 +98,7 @@ def run(args) -> int:
         table = args.table or str(Path(args.json).with_suffix(".md"))
         res = stereo.main(args.scenes, args.features, tuple(args.n_features), json_out=args.json, table_out=table,
                           out_dir=args.cache, conf=conf, weights_dir=args.weights_dir,
-                          superpoint_weights=args.superpoint_weights, plots_dir=args.plots)
+                          superpoint_weights=args.superpoint_weights, plots_dir=args.plots, cluster=args.cluster)
         print(stereo.format_table(res), end="")
         return 0
     raise UserError("choose a benchmark: didymosnet eval patches ... | didymosnet eval stereo ...")

@@ -50,6 +50,8 @@ def add_arguments(p):
     g.add_argument("--body", default="real", help="body name recorded in the file (default 'real')")
     p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
+    p.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
+                   "(a running scheduler; workers need the same paths); docs/cluster.md")
     p.add_argument("--resume", action="store_true", help="continue an interrupted build (FILE.h5.partial)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")
@@ -69,8 +71,9 @@ def run(args) -> int:
     if args.homographic:
         from ..patches.homographic import make_homographic_patches
 
-        if args.resume or args.max_perspective != 60.0 or args.max_pairs is not None:
-            raise UserError("--resume, --max-perspective and --max-pairs are for posed scenes, not --homographic")
+        if args.resume or args.max_perspective != 60.0 or args.max_pairs is not None or args.cluster:
+            raise UserError("--resume, --max-perspective, --max-pairs and --cluster are for posed scenes, "
+                            "not --homographic")
         if args.views < 2:
             raise UserError("--views must be at least 2 (the image and one warp)")
         stats = make_homographic_patches(args.scenes, args.out, {**common, "views": args.views}, frames=args.frames,
@@ -81,7 +84,7 @@ def run(args) -> int:
             raise UserError("--frames, --mask, --views and --body need --homographic")
         conf = {**common, "max_perspective": args.max_perspective, "max_pairs": args.max_pairs}
         stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
-                             workers=args.workers, progress=not args.quiet, log=log)
+                             workers=args.workers, progress=not args.quiet, log=log, cluster=args.cluster)
     if args.json:
         print(json.dumps(stats, indent=1))
     else:

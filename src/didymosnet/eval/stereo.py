@@ -274,7 +274,57 @@ def config_hash(cfg: dict) -> str:
     return hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None) -> Path:
+def _feature_arrays(feat, img) -> dict:
+    kp = feat.keypoints
+    return {"keypoints": kp.xy.astype(np.float32), "scales": kp.scale, "angles": kp.angle, "scores": kp.score,
+            "octaves": np.asarray(kp.octave), "descriptors": feat.descriptors, "detector": kp.detector,
+            "image_size": np.asarray(img.shape[::-1])}
+
+
+def _write_group(f, key, d) -> None:
+    g = f.create_group(key)
+    for k in ("keypoints", "scales", "angles", "scores", "octaves", "descriptors"):
+        g[k] = d[k]
+    g.attrs["detector"] = d["detector"]
+    g.attrs["image_size"] = d["image_size"]
+
+
+# ----------------------------------------------------------------------------- Dask tasks (didymosnet.cluster)
+def _c_scene(path) -> "SceneData":
+    from ..cluster import worker_cache
+
+    st = (Path(path) / "scene.json").stat()
+    return worker_cache(("stereo-scene", str(path), st.st_mtime_ns), lambda: SceneData(path), size=8)
+
+
+def _c_extract(feature, n, weights_dir, superpoint_weights, scene_path, i) -> dict:
+    """Features of image ``i`` of a scene on a worker (the extractor is built once per worker)."""
+    from ..cluster import worker_cache
+
+    ext = worker_cache(("stereo-ext", feature, n, str(weights_dir), str(superpoint_weights)),
+                       lambda: make_extractor(feature, n, weights_dir, superpoint_weights)[0], size=4)
+    img = _c_scene(scene_path).scene.load_image(i)
+    return _feature_arrays(ext(img), img)
+
+
+def _c_score(scene_path, cache_path, conf, chunk) -> list:
+    """[(k, per-pair record)] for ``chunk`` [(k, a, b)] of pairs, reading the feature cache."""
+    import h5py
+
+    sd = _c_scene(scene_path)
+    out = []
+    with h5py.File(cache_path, "r") as f:
+        for k, a, b in chunk:
+            kpa, da = read_features(f, sd.name(a))
+            kpb, db = read_features(f, sd.name(b))
+            out.append((k, score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)))
+    return out
+
+
+PAIR_CHUNK = 16  # pairs per Dask task
+
+
+def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, client=None, ext_args=None) -> Path:
     """Pass 1: features of ``image_ids`` into ``cache_dir/<scene>/<feature>-n<n>.h5`` (module docstring);
     images already stored under the same config hash are skipped, another hash rewrites the file."""
     import h5py
@@ -293,19 +343,19 @@ def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None) 
     with h5py.File(path, "a") as f:
         f.attrs["config_hash"] = h
         f.attrs["config"] = json.dumps(cfg, sort_keys=True)
-        for i in image_ids:
-            key = sd.name(i)
-            if key in f:
-                continue
-            feat = ext(sd.scene.load_image(i))
-            g = f.create_group(key)
-            kp = feat.keypoints
-            g["keypoints"] = kp.xy.astype(np.float32)
-            g["scales"], g["angles"], g["scores"] = kp.scale, kp.angle, kp.score
-            g["octaves"] = np.asarray(kp.octave)
-            g["descriptors"] = feat.descriptors
-            g.attrs["detector"] = kp.detector
-            g.attrs["image_size"] = np.asarray(sd.scene.load_image(i).shape[::-1])
+        todo = [i for i in image_ids if sd.name(i) not in f]
+        if client is not None and todo:  # computed on the cluster, written here in image order
+            from ..cluster import run_tasks
+
+            got = dict(run_tasks(client, _c_extract, [(*ext_args, str(sd.path.resolve()), i) for i in todo],
+                                 f"{sd.key} {ext.name} n={n}", unit="img"))
+            for k, i in enumerate(todo):
+                _write_group(f, sd.name(i), got[k])
+                f.flush()
+        else:
+            for i in todo:
+                img = sd.scene.load_image(i)
+                _write_group(f, sd.name(i), _feature_arrays(ext(img), img))
     return path
 
 
@@ -406,16 +456,32 @@ def make_extractor(feature: str, n: int, weights_dir=None, superpoint_weights=No
 
 
 def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_stereo", conf: StereoConf | None = None,
-                    weights_dir=None, superpoint_weights=None, plots_dir=None, log=None) -> dict:
+                    weights_dir=None, superpoint_weights=None, plots_dir=None, log=None, cluster=None) -> dict:
     """Run the benchmark on every scene × feature × n; returns ``{"results", "config"}``.
 
     Features without weights (SuperPoint without ``superpoint_weights``, patch models without
-    a weights file) give a record with ``"available": false`` and null metrics.
+    a weights file) give a record with ``"available": false`` and null metrics. ``cluster``: a
+    :mod:`didymosnet.cluster` spec or Client; features (one task per image) and pair scores (16
+    pairs per task) are computed there and merged in pair order, so the records are the same.
     """
+    from contextlib import ExitStack
+
+    log = log or (lambda m: None)
+    with ExitStack() as stack:
+        client = None
+        if cluster is not None:
+            from ..cluster import client_for
+
+            client = stack.enter_context(client_for(cluster, log))
+        return _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, plots_dir,
+                         log, client)
+
+
+def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, plots_dir, log,
+              client) -> dict:
     import h5py
 
     conf = conf or StereoConf()
-    log = log or (lambda m: None)
     check_features(features)
     cache = Path(out_dir) / "cache"
     results, weights_used, plot_data = [], {}, {}
@@ -441,13 +507,23 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
                     continue
                 if getattr(ext, "weights", None) is not None:
                     weights_used[feat] = {"path": str(ext.weights), "version": ext.version}
-                path = export_features(sd, ids, ext, n, cache, log)
+                path = export_features(sd, ids, ext, n, cache, log, client,
+                                       (feat, n, weights_dir, superpoint_weights))
+                scored = {}
+                if client is not None:
+                    from ..cluster import run_tasks
+
+                    todo = [(k, a, b) for k, (a, b, _, _) in enumerate(pairs)]
+                    chunks = [todo[s:s + PAIR_CHUNK] for s in range(0, len(todo), PAIR_CHUNK)]
+                    for _, res in run_tasks(client, _c_score, [(str(sd.path.resolve()), str(path.resolve()), conf, c)
+                                                               for c in chunks], f"{sd.key} {feat} n={n}: pairs"):
+                        scored.update(res)
                 per = []
                 with h5py.File(path, "r") as f:
-                    for a, b, ang, ov in pairs:
+                    for k, (a, b, ang, ov) in enumerate(pairs):
                         kpa, da = read_features(f, sd.name(a))
                         kpb, db = read_features(f, sd.name(b))
-                        r = score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)
+                        r = scored[k] if k in scored else score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)
                         r.update(pair=(sd.name(a), sd.name(b)), perspective=ang, overlap=ov)
                         per.append(r)
                         if plots_dir is not None and n == max(n_features):

@@ -20,6 +20,7 @@ import json
 import os
 import shutil
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -79,12 +80,16 @@ def _load_u8(scene, image_id):
 
 
 def _detect_worker(i):
+    return _detect_image(_G["scene"], _G["conf"], i, _G["views"][i])
+
+
+def _detect_image(scene, conf, i, view):
+    """Stage 1 for image ``i`` (index into ``scene.image_ids``): keypoints and their fields."""
     import cv2
 
     from ..features.detect import detect
 
     cv2.setNumThreads(1)
-    scene, conf = _G["scene"], _G["conf"]
     iid = scene.image_ids[i]
     img = _load_u8(scene, iid)
     kw = {"contrastThreshold": conf["contrast_threshold"]} if conf["detector"] == "sift" else {}
@@ -92,7 +97,7 @@ def _detect_worker(i):
     n_det = len(kp)
     if conf["inside_only"] and len(kp):
         kp = kp.select(patch_inside(kp, img.shape))
-    ik = image_keypoints(kp, _G["views"][i])
+    ik = image_keypoints(kp, view)
     return i, {"xy": ik.kp.xy, "scale": ik.kp.scale, "angle": ik.kp.angle, "score": ik.kp.score,
                "octave": ik.kp.octave, "n_detected": np.array(n_det)}
 
@@ -115,17 +120,82 @@ def _pair_worker(p):
 
 
 def _cut_worker(task):
+    i, sel = task
+    return _cut_image(_G["scene"], _G["conf"], i, _G["kps"][i].kp.select(sel))
+
+
+def _cut_image(scene, conf, i, kp):
     import cv2
 
     from ..features.cut import cut_keypoints
 
     cv2.setNumThreads(1)
-    i, sel = task
-    conf = _G["conf"]
-    kp = _G["kps"][i].kp.select(sel)
-    img = _load_u8(_G["scene"], _G["scene"].image_ids[i])
+    img = _load_u8(scene, scene.image_ids[i])
     return i, cut_keypoints(img, kp, out=conf["patch_size"], upright=conf["upright"],
                             border=conf["border"])
+
+
+# --------------------------------------------------------------------------- Dask tasks (didymosnet.cluster)
+# Each loads what it needs from the scene folder and the keypoint checkpoint (shared storage) and
+# caches it per worker process; results go back to the driver, which merges them by index.
+def _stamp(path) -> tuple:
+    """Cache key part that changes when the file is rewritten (a long-lived cluster outlives a run)."""
+    st = os.stat(path)
+    return (str(path), st.st_mtime_ns, st.st_size)
+
+
+def _c_scene(scene_dir):
+    from ..cluster import worker_cache
+
+    return worker_cache(("scene", _stamp(Path(scene_dir) / "scene.json")), lambda: _open_scene(scene_dir), size=256)
+
+
+def _c_view(scene_dir, i):
+    from ..cluster import worker_cache
+
+    def build():
+        sc = _c_scene(scene_dir)
+        iid = sc.image_ids[i]
+        R, t = sc.pose(iid)
+        return View(sc.camera(iid), R, t, sc.load_depth(iid), sc.load_mask(iid))
+
+    return worker_cache(("view", _stamp(Path(scene_dir) / "scene.json"), i), build)
+
+
+def _c_kp(kp_file, i, detector):
+    from ..cluster import worker_cache
+    from ..features.detect import Keypoints
+
+    def build():
+        z = worker_cache(("npz", _stamp(kp_file)), lambda: dict(np.load(kp_file)), size=256)
+        return Keypoints(z[f"{i}_xy"], z[f"{i}_scale"], z[f"{i}_angle"], z[f"{i}_score"], z[f"{i}_octave"], detector)
+
+    return worker_cache(("kp", _stamp(kp_file), i), build)
+
+
+def _c_detect(scene_dir, conf, i):
+    return _detect_image(_c_scene(scene_dir), conf, i, _c_view(scene_dir, i))
+
+
+def _c_pairs(scene_dir, conf, kp_file, chunk):
+    """[(pair index, PairResult)] for ``chunk`` [(p, i, j)]."""
+    from ..cluster import worker_cache
+
+    def ik(i):
+        return worker_cache(("ik", _stamp(kp_file), i), lambda: image_keypoints(_c_kp(kp_file, i, conf["detector"]),
+                                                                        _c_view(scene_dir, i)))
+    out = []
+    for p, i, j in chunk:
+        out.append((p, match_pair(ik(i), ik(j), _c_view(scene_dir, i), _c_view(scene_dir, j), conf["max_px"],
+                                  conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))))
+    return out
+
+
+def _c_cut(scene_dir, conf, kp_file, i, sel):
+    return _cut_image(_c_scene(scene_dir), conf, i, _c_kp(kp_file, i, conf["detector"]).select(sel))
+
+
+PAIR_CHUNK = 32  # pairs per Dask task
 
 
 def _map(fn, items, workers, desc, progress, chunksize=1):
@@ -187,7 +257,7 @@ def _scene_views(scene):
     return views
 
 
-def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log):
+def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log, client=None):
     """Stages 1–2 for one scene (detection, pair matching), resuming from checkpoints in
     ``work``; returns (views, keypoints per image, {pair: result}, pairs (P, 2), angles (P,))."""
     from ..features.detect import Keypoints
@@ -201,6 +271,12 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
         z = np.load(kp_file)
         raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave", "n_detected")}
                for i in range(n)}
+    elif client is not None:
+        from ..cluster import run_tasks
+
+        raw = dict(r for _, r in run_tasks(client, _c_detect, [(str(scene.root), conf, i) for i in range(n)],
+                                           f"{scene.body}: detect", progress, unit="img"))
+        _save_npz(kp_file, **{f"{i}_{f}": v for i, d in raw.items() for f, v in d.items()})
     else:
         raw = dict(_map(_detect_worker, list(range(n)), workers, f"{scene.body}: detect", progress))
         _save_npz(kp_file, **{f"{i}_{f}": v for i, d in raw.items() for f, v in d.items()})
@@ -244,9 +320,19 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
         buf = []
         last = time.monotonic()
 
+    if client is not None:
+        from ..cluster import run_tasks
+
+        chunks = [[(p, int(pairs[p][0]), int(pairs[p][1])) for p in todo[s:s + PAIR_CHUNK]]
+                  for s in range(0, len(todo), PAIR_CHUNK)]
+        stream = (pr for _, res in run_tasks(client, _c_pairs, [(str(scene.root), conf, str(kp_file.resolve()), c)
+                                                                 for c in chunks], f"{scene.body}: pairs", progress)
+                  for pr in res)
+    else:
+        stream = _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
+                      chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1)))
     try:
-        for p, r in _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
-                         chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1))):
+        for p, r in stream:
             results[p] = (r.ia, r.ib, r.residual, np.array([r.counts[c] for c in REASONS]))
             buf.append((p, r))
             if len(buf) >= 256 or time.monotonic() - last > 30:
@@ -257,7 +343,7 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
 
 
 def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: PatchWriter,
-                  track_offset: int, workers: int, progress: bool):
+                  track_offset: int, workers: int, progress: bool, client=None, kp_file=None):
     """Stage 3: tracks, scale check, patches; appends to ``writer``. Returns scene stats."""
     n = len(kps)
     sizes = np.array([len(x.kp) for x in kps], np.int64)
@@ -294,7 +380,14 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
     # patches: cut per image
     tasks = [(i, kp_of[img_of == i]) for i in range(n) if np.any(img_of == i)]
     _G.update(kps=kps)
-    cut = dict(_map(_cut_worker, tasks, workers, f"{scene.body}: cut", progress))
+    if client is not None:
+        from ..cluster import run_tasks
+
+        cut = dict(r for _, r in run_tasks(client, _c_cut, [(str(scene.root), conf, str(Path(kp_file).resolve()), i, sel)
+                                                            for i, sel in tasks], f"{scene.body}: cut", progress,
+                                           unit="img"))
+    else:
+        cut = dict(_map(_cut_worker, tasks, workers, f"{scene.body}: cut", progress))
     first_img = writer.add_images(k, scene.image_ids, np.stack([v.R for v in views]),
                                   np.stack([scene.center(i) for i in scene.image_ids]),
                                   [scene.names[i] for i in scene.image_ids])
@@ -379,12 +472,43 @@ def _append_rows(ds, arr) -> None:
         ds[n:] = arr
 
 
+def _build_scenes(scenes, conf, per_scene, partial, work, workers, progress, log, client, t0, elapsed_before):
+    """Stages 1–3 of every scene not yet in ``per_scene`` (appended to in place)."""
+    import h5py
+
+    for k, scene in enumerate(scenes):
+        if k < len(per_scene):
+            continue
+        ts = time.monotonic()
+        views, kps, results, pairs, angles = _process_scene(k, scene, conf, work, workers, progress, log, client)
+        with h5py.File(partial, "a") as f:
+            w = PatchWriter(f, create=False)
+            # undo a scene that was being appended when a previous run died
+            w.truncate(int(f.attrs["n_patches"]), int(f.attrs["n_images"]), int(f.attrs["n_edges"]))
+            st = _finish_scene(k, scene, conf, views, kps, results, pairs, angles, w,
+                               int(f.attrs["track_offset"]), workers, progress, client,
+                               work / f"s{k:03d}_keypoints.npz")
+            st["seconds"] = round(time.monotonic() - ts, 2)
+            per_scene.append(st)
+            f.attrs.update(n_patches=w.n_patches, n_images=w.n_images,
+                           n_edges=int(f["edges/a"].shape[0]),
+                           track_offset=int(f.attrs["track_offset"]) + st["tracks"],
+                           scene_stats=json.dumps(per_scene),
+                           build_seconds=elapsed_before + time.monotonic() - t0)
+        _G.clear()
+        log(f"{scene.root}: {st['patches']} patches, {st['tracks']} tracks, "
+            f"{st['pairs']} pairs ({st['pairs_skipped']} without correspondences) in {st['seconds']} s")
+
+
 def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False,
-                 overwrite: bool = False, workers: int = 2, progress: bool = True, log=print) -> dict:
+                 overwrite: bool = False, workers: int = 2, progress: bool = True, log=print,
+                 cluster=None) -> dict:
     """Build a patch dataset file ``out`` from scene folders; returns the stats dict.
 
     See the module docstring for the procedure and for ``resume``. ``workers``: processes
-    for detection, pair matching and cutting.
+    for detection, pair matching and cutting. ``cluster``: run those on Dask instead
+    (:mod:`didymosnet.cluster`: "local:N", "tcp://HOST:PORT" or a Client; tasks of one image or
+    32 pairs, results merged in index order: the file equals the serial one).
     """
     import h5py
 
@@ -432,27 +556,13 @@ def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False
                            bodies=json.dumps([s.body for s in scenes]), scene_stats="[]",
                            n_patches=0, n_images=0, n_edges=0, track_offset=0, build_seconds=0.0)
     work.mkdir(parents=True, exist_ok=True)
-    for k, scene in enumerate(scenes):
-        if k < len(per_scene):
-            continue
-        ts = time.monotonic()
-        views, kps, results, pairs, angles = _process_scene(k, scene, conf, work, workers, progress, log)
-        with h5py.File(partial, "a") as f:
-            w = PatchWriter(f, create=False)
-            # undo a scene that was being appended when a previous run died
-            w.truncate(int(f.attrs["n_patches"]), int(f.attrs["n_images"]), int(f.attrs["n_edges"]))
-            st = _finish_scene(k, scene, conf, views, kps, results, pairs, angles, w,
-                               int(f.attrs["track_offset"]), workers, progress)
-            st["seconds"] = round(time.monotonic() - ts, 2)
-            per_scene.append(st)
-            f.attrs.update(n_patches=w.n_patches, n_images=w.n_images,
-                           n_edges=int(f["edges/a"].shape[0]),
-                           track_offset=int(f.attrs["track_offset"]) + st["tracks"],
-                           scene_stats=json.dumps(per_scene),
-                           build_seconds=elapsed_before + time.monotonic() - t0)
-        _G.clear()
-        log(f"{scene.root}: {st['patches']} patches, {st['tracks']} tracks, "
-            f"{st['pairs']} pairs ({st['pairs_skipped']} without correspondences) in {st['seconds']} s")
+    with ExitStack() as stack:
+        client = None
+        if cluster is not None and len(per_scene) < len(scenes):
+            from ..cluster import client_for
+
+            client = stack.enter_context(client_for(cluster, log))
+        _build_scenes(scenes, conf, per_scene, partial, work, workers, progress, log, client, t0, elapsed_before)
     total = _sum_stats(per_scene)
     seconds = elapsed_before + time.monotonic() - t0
     total["seconds"] = round(seconds, 2)

@@ -177,10 +177,32 @@ def _detail_kw(detail: SurfaceDetail | None):
     return kw
 
 
-def _run_pool(shape, detail, tasks, workers, desc, progress):
+def _cluster_render_task(shape_spec, detail_kw, task):
+    """One image on a Dask worker (didymosnet.cluster): the renderer is built once per worker process."""
+    from ..cluster import worker_cache
+
+    def build():
+        set_threads(1)
+        detail = SurfaceDetail(**detail_kw) if detail_kw is not None else None
+        return Renderer(load_shape(shape_spec), detail)
+
+    _WORKER["r"] = worker_cache(("renderer", str(shape_spec), repr(detail_kw)), build, size=2)
+    return _render_task(*task)
+
+
+def _run_pool(shape, detail, tasks, workers, desc, progress, cluster=None, shape_spec=None):
     from tqdm import tqdm
 
     results = {}
+    if cluster is not None:  # tasks write their own files atomically; results keyed by image name
+        from ..cluster import client_for, run_tasks
+
+        with client_for(cluster) as client:
+            spec = str(Path(shape_spec).resolve()) if Path(str(shape_spec)).is_file() else shape_spec
+            args = [(spec, _detail_kw(detail), (str(Path(t[0]).resolve()), *t[1:])) for t in tasks]
+            for _, (n, info) in run_tasks(client, _cluster_render_task, args, desc, progress, unit="img"):
+                results[n] = info
+        return results
     workers = max(1, int(workers))
     if workers == 1:
         _init_worker(shape, _detail_kw(detail), 1)
@@ -206,10 +228,12 @@ def default_workers() -> int:
 
 def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | None = None,
                  workers: int | None = None, overwrite: bool = False, progress: bool = True,
-                 detail_overrides: dict | None = None) -> Path:
+                 detail_overrides: dict | None = None, cluster=None) -> Path:
     """Render a complete synthetic scene of ``body`` (bundled name or mesh path) into ``out``.
 
-    Same arguments -> byte-identical files. Returns the scene folder.
+    Same arguments -> byte-identical files, with any ``workers`` or ``cluster`` (a
+    :mod:`didymosnet.cluster` spec such as "local:4" or "tcp://host:8786", or a Client: one task
+    per image; workers must see ``out`` and the mesh at the same paths). Returns the scene folder.
     """
     conf = conf or RenderConf()
     if n_images < 1:
@@ -238,18 +262,20 @@ def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | Non
         from ..outputs import atomic_dir
 
         with atomic_dir(out, overwrite=True) as tmp:
-            _render(shape, detail, views, cam, meta, tmp, n_images, seed, conf, workers, progress)
+            _render(shape, detail, views, cam, meta, tmp, n_images, seed, conf, workers, progress, cluster, body)
         return out
-    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress)
+    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster, body)
 
 
-def _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress) -> Path:
+def _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster=None,
+            shape_spec=None) -> Path:
     writer = SceneWriter(out, body=shape.name, unit=shape.unit, meta=meta, overwrite=True)
     names = [f"{i:06d}.png" for i in range(n_images)]
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
     tasks = [(str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
              for i, v in enumerate(views)]
-    infos = _run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress)
+    infos = _run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress,
+                      cluster, shape_spec)
     for i, v in enumerate(views):
         writer.add_image(i, names[i], cam, v.R, v.t, sun=v.sun, info=dict(v.info, **infos[names[i]]))
     pv = []
@@ -267,7 +293,7 @@ def _read_mask(path):
 
 
 def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: bool = True,
-                      shadows: bool = True) -> Path:
+                      shadows: bool = True, cluster=None) -> Path:
     """Render range maps and masks for an existing posed scene with ``mesh`` (no relief), leaving its
     images and COLMAP model untouched. Masks are lit-and-visible where scene.json has Sun vectors,
     visible otherwise."""
@@ -278,5 +304,5 @@ def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: boo
     for i in scene.image_ids:
         R, t = scene.pose(i)
         tasks.append((str(scene.root), scene.names[i], scene.camera(i), R, t, scene.sun(i), conf, 0, False))
-    _run_pool(shape, None, tasks, workers or default_workers(), "depth", progress)
+    _run_pool(shape, None, tasks, workers or default_workers(), "depth", progress, cluster, mesh)
     return scene.root

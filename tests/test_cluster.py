@@ -1,0 +1,111 @@
+"""`--cluster` (didymosnet.cluster, Dask): the same bytes as a serial run, and a worker killed mid-run
+changes nothing. Skipped only where dask.distributed is not installed (it is in the [test] extra)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import h5py
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from didymosnet import cluster as dcluster  # noqa: E402
+from didymosnet.errors import UserError  # noqa: E402
+from didymosnet.patches import make_patches  # noqa: E402
+from didymosnet.scenes.render import RenderConf, render_scene  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def client():
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=50)
+    c = distributed.Client(cl)
+    yield c
+    c.close()
+    cl.close()
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scene") / "bennu"
+    render_scene("bennu", out, 10, seed=4, conf=RenderConf(size=128), workers=1, progress=False)
+    return out
+
+
+def _files(root):
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _h5_equal(a, b):
+    with h5py.File(a) as fa, h5py.File(b) as fb:
+        names = []
+        fa.visit(names.append)
+        for n in names:
+            if isinstance(fa[n], h5py.Dataset):
+                assert np.array_equal(fa[n][()], fb[n][()]), n
+        return fa["patches"].shape[0]
+
+
+def test_parse_cluster():
+    assert dcluster.parse_cluster("local:3") == ("local", 3)
+    assert dcluster.parse_cluster("tcp://10.0.0.1:8786") == ("address", "tcp://10.0.0.1:8786")
+    for bad in ("local:0", "local:x", "host:8786", ""):
+        with pytest.raises(UserError):
+            dcluster.parse_cluster(bad)
+
+
+def test_render_on_cluster_is_byte_identical(tmp_path, client):
+    conf = RenderConf(size=96)
+    render_scene("bennu", tmp_path / "serial", 4, seed=7, conf=conf, workers=1, progress=False)
+    render_scene("bennu", tmp_path / "dask", 4, seed=7, conf=conf, progress=False, cluster=client)
+    a, b = _files(tmp_path / "serial"), _files(tmp_path / "dask")
+    assert a.keys() == b.keys() and len(a) >= 4 * 3 + 4  # images, depth, masks + COLMAP + scene.json
+    assert all(a[k] == b[k] for k in a), [str(k) for k in a if a[k] != b[k]]
+
+
+def test_make_patches_on_cluster_equals_serial(tmp_path, scene, client):
+    make_patches([scene], tmp_path / "serial.h5", workers=1, progress=False, log=lambda *a: None)
+    make_patches([scene], tmp_path / "dask.h5", progress=False, log=lambda *a: None, cluster=client)
+    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 50
+
+
+def test_make_patches_survives_a_killed_worker(tmp_path, scene, monkeypatch):
+    """SIGKILL one worker while pair tasks run: Dask reruns its tasks, the file is the serial one."""
+    from didymosnet.patches import build
+
+    make_patches([scene], tmp_path / "serial.h5", workers=1, progress=False, log=lambda *a: None)
+    monkeypatch.setattr(build, "PAIR_CHUNK", 2)  # many small pair tasks, so one is running when we kill
+    killed = []
+    orig = dcluster.run_tasks
+
+    def run_tasks_and_kill(client, fn, args_list, desc, progress=True, unit="task"):
+        pids = client.run(os.getpid)
+        for k, r in orig(client, fn, args_list, desc, progress, unit):
+            if fn.__name__ == "_c_pairs" and not killed:
+                busy = [w for w, t in client.processing().items() if t] or list(pids)
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
+            yield k, r
+
+    monkeypatch.setattr(dcluster, "run_tasks", run_tasks_and_kill)
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=50)
+    with distributed.Client(cl) as c:
+        make_patches([scene], tmp_path / "dask.h5", progress=False, log=lambda *a: None, cluster=c)
+    cl.close()
+    assert killed
+    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 50
+
+
+def test_eval_stereo_on_cluster_same_records(tmp_path, scene, client):
+    from didymosnet.eval.stereo import StereoConf, evaluate_stereo
+
+    conf = StereoConf(max_pairs=None)
+    a = evaluate_stereo([scene], ["sift", "orb"], (200,), out_dir=tmp_path / "serial", conf=conf)
+    b = evaluate_stereo([scene], ["sift", "orb"], (200,), out_dir=tmp_path / "dask", conf=conf, cluster=client)
+    assert a["results"] and json.dumps(a["results"], sort_keys=True) == json.dumps(b["results"], sort_keys=True)
+    assert a["results"][0]["n_pairs"] > 0
