@@ -109,3 +109,34 @@ def test_eval_stereo_on_cluster_same_records(tmp_path, scene, client):
     b = evaluate_stereo([scene], ["sift", "orb"], (200,), out_dir=tmp_path / "dask", conf=conf, cluster=client)
     assert a["results"] and json.dumps(a["results"], sort_keys=True) == json.dumps(b["results"], sort_keys=True)
     assert a["results"][0]["n_pairs"] > 0
+
+
+def test_render_resume_skips_finished_images_and_matches(tmp_path, monkeypatch):
+    """An interrupted render (killed after 3 of 6 images) resumes with --resume: it renders only
+    the other 3, and the folder equals an uninterrupted render byte for byte."""
+    from didymosnet.scenes import render as R
+
+    conf = RenderConf(size=64)
+    render_scene("bennu", tmp_path / "full", 6, seed=9, conf=conf, workers=1, progress=False)
+    calls = []
+    orig = R._render_task
+
+    def dies_after_three(*task):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(task[1])
+        return orig(*task)
+
+    monkeypatch.setattr(R, "_render_task", dies_after_three)
+    with pytest.raises(KeyboardInterrupt):
+        render_scene("bennu", tmp_path / "cut", 6, seed=9, conf=conf, workers=1, progress=False)
+    assert not (tmp_path / "cut" / "cameras.bin").exists()
+    calls.clear()
+    monkeypatch.setattr(R, "_render_task", lambda *t: (calls.append(t[1]), orig(*t))[1])
+    with pytest.raises(UserError, match="other options"):
+        render_scene("bennu", tmp_path / "cut", 6, seed=10, conf=conf, workers=1, progress=False, resume=True)
+    calls.clear()  # the refused call left the interrupted run's records as they were
+    render_scene("bennu", tmp_path / "cut", 6, seed=9, conf=conf, workers=1, progress=False, resume=True)
+    assert sorted(calls) == ["000003.png", "000004.png", "000005.png"]
+    a, b = _files(tmp_path / "full"), _files(tmp_path / "cut")
+    assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)

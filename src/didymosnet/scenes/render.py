@@ -24,7 +24,7 @@ from .scene import Camera, load_scene
 from .shapes import ShapeModel, load_shape
 from .surface import SurfaceDetail, horizon_shadow, intersect, set_threads
 from .viewpoints import sample_views
-from .writer import SceneWriter, image_files, make_tracks, write_npy, write_png
+from .writer import SceneWriter, image_files, make_tracks, write_json, write_npy, write_png
 
 
 @dataclass
@@ -158,6 +158,9 @@ def _init_worker(shape, detail_kw, threads):
     _WORKER["r"] = Renderer(shape, detail)
 
 
+WORK = ".render_work"  # per-image "done" records of a render in progress (removed when it completes)
+
+
 def _render_task(root, name, cam, R, t, sun, conf, seed, with_image):
     r = _WORKER["r"]
     image, depth, mask, info = r.render(cam, R, t, sun, conf, np.random.default_rng(seed), with_image)
@@ -166,7 +169,33 @@ def _render_task(root, name, cam, R, t, sun, conf, seed, with_image):
         write_png(ip, image)
     write_npy(dp, depth)
     write_png(mp, mask)
+    write_json(Path(root) / WORK / f"{Path(name).stem}.json", info)  # last: the image is complete
     return name, info
+
+
+def _resume_state(root: Path, signature: dict, names, resume: bool, with_image: bool) -> dict:
+    """{name: info} of the images an interrupted run of the same render finished (``resume``), else {};
+    (re)starts the work folder with the run's ``signature`` (its options)."""
+    import json
+    import shutil
+
+    work = root / WORK
+    sig_file = work / "run.json"
+    done = {}
+    if resume and sig_file.is_file():
+        if json.loads(sig_file.read_text()) != json.loads(json.dumps(signature, sort_keys=True, default=str)):
+            raise UserError(f"{root}: the interrupted render was started with other options; "
+                            "rerun it with the same ones, or without --resume")
+        for n in names:
+            f = work / f"{Path(n).stem}.json"
+            files = image_files(root, n)[0 if with_image else 1:]
+            if f.is_file() and all(p.is_file() for p in files):
+                done[n] = json.loads(f.read_text())
+    else:
+        shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True, exist_ok=True)
+    write_json(sig_file, json.loads(json.dumps(signature, sort_keys=True, default=str)))
+    return done
 
 
 def _detail_kw(detail: SurfaceDetail | None):
@@ -228,12 +257,14 @@ def default_workers() -> int:
 
 def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | None = None,
                  workers: int | None = None, overwrite: bool = False, progress: bool = True,
-                 detail_overrides: dict | None = None, cluster=None) -> Path:
+                 detail_overrides: dict | None = None, cluster=None, resume: bool = False) -> Path:
     """Render a complete synthetic scene of ``body`` (bundled name or mesh path) into ``out``.
 
     Same arguments -> byte-identical files, with any ``workers`` or ``cluster`` (a
     :mod:`didymosnet.cluster` spec such as "local:4" or "tcp://host:8786", or a Client: one task
-    per image; workers must see ``out`` and the mesh at the same paths). Returns the scene folder.
+    per image; workers must see ``out`` and the mesh at the same paths). ``resume``: continue an
+    interrupted render into ``out`` with the same arguments, skipping the images it finished. Returns
+    the scene folder.
     """
     conf = conf or RenderConf()
     if n_images < 1:
@@ -264,18 +295,22 @@ def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | Non
         with atomic_dir(out, overwrite=True) as tmp:
             _render(shape, detail, views, cam, meta, tmp, n_images, seed, conf, workers, progress, cluster, body)
         return out
-    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster, body)
+    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster, body,
+                   resume)
 
 
 def _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster=None,
-            shape_spec=None) -> Path:
+            shape_spec=None, resume=False) -> Path:
+    import shutil
+
     writer = SceneWriter(out, body=shape.name, unit=shape.unit, meta=meta, overwrite=True)
     names = [f"{i:06d}.png" for i in range(n_images)]
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
+    infos = _resume_state(writer.root, {"meta": meta, "n_images": n_images}, names, resume, True)
     tasks = [(str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
-             for i, v in enumerate(views)]
-    infos = _run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress,
-                      cluster, shape_spec)
+             for i, v in enumerate(views) if names[i] not in infos]
+    infos.update(_run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress,
+                           cluster, shape_spec))
     for i, v in enumerate(views):
         writer.add_image(i, names[i], cam, v.R, v.t, sun=v.sun, info=dict(v.info, **infos[names[i]]))
     pv = []
@@ -283,7 +318,9 @@ def _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers,
         _, dp, mp_ = image_files(writer.root, names[i])
         pv.append((i, cam, v.R, v.t, np.load(dp), _read_mask(mp_)))
     tracks = make_tracks(pv, conf.points_per_image, seed=seed)
-    return writer.close(points3D=tracks)
+    root = writer.close(points3D=tracks)
+    shutil.rmtree(root / WORK, ignore_errors=True)
+    return root
 
 
 def _read_mask(path):
@@ -293,16 +330,22 @@ def _read_mask(path):
 
 
 def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: bool = True,
-                      shadows: bool = True, cluster=None) -> Path:
+                      shadows: bool = True, cluster=None, resume: bool = False) -> Path:
     """Render range maps and masks for an existing posed scene with ``mesh`` (no relief), leaving its
     images and COLMAP model untouched. Masks are lit-and-visible where scene.json has Sun vectors,
     visible otherwise."""
     scene = load_scene(scene_dir)
     shape = load_shape(mesh)
     conf = RenderConf(detail=False, shadows=shadows)
+    import shutil
+
+    names = [scene.names[i] for i in scene.image_ids]
+    done = _resume_state(scene.root, {"depth_only": str(mesh), "shadows": shadows}, names, resume, False)
     tasks = []
     for i in scene.image_ids:
         R, t = scene.pose(i)
-        tasks.append((str(scene.root), scene.names[i], scene.camera(i), R, t, scene.sun(i), conf, 0, False))
+        if scene.names[i] not in done:
+            tasks.append((str(scene.root), scene.names[i], scene.camera(i), R, t, scene.sun(i), conf, 0, False))
     _run_pool(shape, None, tasks, workers or default_workers(), "depth", progress, cluster, mesh)
+    shutil.rmtree(scene.root / WORK, ignore_errors=True)
     return scene.root
