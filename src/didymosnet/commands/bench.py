@@ -41,7 +41,11 @@ def run(args) -> int:
     res = run_benchmark(threads=args.threads, repeats=args.repeats, ns=tuple(args.ns or NS), image=args.image,
                         rows=args.rows, log=lambda m: print(m, file=sys.stderr))
     res["ratios"] = ratios(res)
-    print(f"machine: {res['machine']}\nimage: {res['image']}\n")
+    from ..engine._kernels import kernel_target
+
+    kt = kernel_target()
+    print(f"machine: {res['machine']}\nimage: {res['image']}\nengine kernels: numba target {kt['cpu_name']!r}"
+          f"{' (forced)' if kt['forced'] else ''}, popcount: {kt['popcount']}\n")
     print(format_markdown(res))
     print("\n" + "\n".join(f"{k}: {v}" for k, v in res["ratios"].items()))
     if args.json:

@@ -41,6 +41,31 @@ LEV_MAX = 32 * 256  # sum scratch: 32 partial sums per channel (C_out ≤ 256)
 CASCADE_N = 512  # tsum runs its level cascade from this many elements on
 
 
+def kernel_target() -> dict:
+    """The CPU numba compiles the kernels for (the host, or ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES``
+    when set) and the popcount path that gives: every kernel is plain LLVM IR (``llvm.ctpop``,
+    ``llvm.fma``), so any x86-64 or AArch64 target compiles it and gives the same bits; only the speed
+    differs (``docs/engine.md``, "Portability")."""
+    import os
+
+    from llvmlite import binding as llvm
+    from numba.core import config
+
+    name = config.CPU_NAME or llvm.get_host_cpu_name()
+    feats = config.CPU_FEATURES if config.CPU_FEATURES is not None else (
+        llvm.get_host_cpu_features().flatten() if not config.CPU_NAME else "")
+    have = {f[1:] for f in feats.split(",") if f.startswith("+")}
+    if not config.CPU_NAME or config.CPU_FEATURES is not None:
+        vp = "avx512vpopcntdq" in have
+        pc = "popcnt" in have
+        path = ("AVX-512 VPOPCNTDQ (vpopcntd, 16 lanes)" if vp else "POPCNT (scalar per word, vectorised "
+                "by LLVM where it can)" if pc else "no popcount instruction (LLVM's bit-trick expansion)")
+    else:
+        path = f"as LLVM's {name!r} target defines (NUMBA_CPU_NAME)"
+    return {"cpu_name": name, "forced": bool(config.CPU_NAME or os.environ.get("NUMBA_CPU_FEATURES")),
+            "popcount": path}
+
+
 @intrinsic
 def popcount32(typingctx, x):
     """Hardware popcount of the low 32 bits of an integer (``llvm.ctpop.i32``; vpopcntd when
