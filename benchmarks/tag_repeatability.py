@@ -82,7 +82,8 @@ def main(argv=None) -> int:
                   + (f"{s['repeatable']:.0f} | {s['bound_over_sift']:.2f} |" if s["repeatable"] is not None else "– | – |"))
     write_json(a.out, {"rows": rows, "by_gap": summary, "total": total, "n_features": a.n_features,
                        "contrast": a.contrast, "machine": machine_description(),
-                       "command": "python benchmarks/tag_repeatability.py " + " ".join(argv if argv is not None else sys.argv[1:])})
+                       "command": "python benchmarks/tag_repeatability.py "
+                       + " ".join(argv if argv is not None else sys.argv[1:])})
     a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     print(total)
