@@ -7,6 +7,8 @@
 #   /work/data/real/tag_train_sift.h5         TAG frames 0-17 (make-patches --homographic, --views 8)
 #   /work/data/real/near_sift.h5              the 2 NEAR MSI frames (make-patches --homographic, --views 16)
 # Shares per batch: Bennu 0.3, the four other bodies 0.075 each, TAG 0.3, NEAR 0.1.
+# Fine-tuning budget: 4 epochs at lr 0.002 (an 8-epoch run at lr 0.005 made no progress in its first
+# epoch: mixed-validation FPR95 12.2 -> 12.3 %, the EDE schedule still soft; it was stopped).
 model: didymosnet
 data:
   train: [/work/data/dn_v2/bennu_sift.h5, /work/data/train_other/eros_sift.h5, /work/data/train_other/itokawa_sift.h5,
@@ -19,9 +21,9 @@ data:
 init:
   weights: pretrained:didymosnet
 train:
-  epochs: 8
+  epochs: 4
   batch_pairs: 512
-  lr: 0.005
+  lr: 0.002
   seed: 0
   threads: 2
   compile: true
