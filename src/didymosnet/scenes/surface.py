@@ -79,6 +79,24 @@ def _rot_t(R, k, x, y, z, s):
 
 
 @njit(inline="always")
+def _boulder_albedo(h2, al_bo):
+    """Albedo factor of one boulder from its hash: uniform in [al_bo[0], al_bo[1]] when the log
+    spread al_bo[2] is 0, else exp(al_bo[2]·N(0, 1)); a share al_bo[3] of boulders ("bright clasts")
+    is brighter by a factor uniform in [al_bo[4], al_bo[5]]."""
+    if al_bo[2] > 0.0:
+        h3 = _mix(h2 ^ _K3)
+        u1 = max(_u16(h3, 0), 1e-6)
+        a = math.exp(al_bo[2] * math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * _u16(h3, 1)))
+    else:
+        a = al_bo[0] + (al_bo[1] - al_bo[0]) * _u16(h2, 3)
+    if al_bo[3] > 0.0:
+        h4 = _mix(h2 ^ _K4)
+        if _u16(h4, 0) < al_bo[3]:
+            a *= al_bo[4] + (al_bo[5] - al_bo[4]) * _u16(h4, 1)
+    return a
+
+
+@njit(inline="always")
 def _fade(size, foot):
     """Weight of an octave of feature size ``size`` for a pixel footprint ``foot``: 1 above 1.5 px, 0 below 0.5."""
     if foot <= 0.0:
@@ -118,7 +136,7 @@ def _vnoise(x, y, z, salt):
 
 @njit(cache=True, fastmath=True)
 def _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-            no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, foot):
+            no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo, foot):
     # foot: pixel footprint (scene units) for anti-aliasing the *gradient* only (h is never filtered):
     #   octaves whose features are below ~1 px fade out of grad h; foot <= 0 keeps all.
     # ncand: (Kc + Kb,) int64 candidates per cell of each crater then boulder octave
@@ -223,7 +241,7 @@ def _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo
                     w2 = H * bb * _BN * 3.0 / r
                     bgx, bgy, bgz = _rot_t(R, k, w1 * dx / sx + w2 * nx, w1 * dy / sy + w2 * ny,
                                            w1 * dz / sz + w2 * nz, wk / c)
-                    balb = 0.7 + 0.4 * _u16(h2, 3)
+                    balb = _boulder_albedo(h2, al_bo)
     h += bmax
     gx += bgx
     gy += bgy
@@ -273,6 +291,10 @@ class SurfaceDetail:
     noise_amplitude: float = 0.05  # amplitude of the longest octave / scale
     hurst: float = 0.75
     albedo_variation: float = 0.12
+    boulder_albedo: tuple = (0.7, 1.1)  # per-boulder albedo factor, uniform in this range (when the sigma is 0)
+    boulder_albedo_sigma: float = 0.0  # > 0: per-boulder factor log-normal, exp(sigma·N(0, 1)), instead
+    bright_fraction: float = 0.0  # share of boulders that are bright clasts
+    bright_factor: tuple = (1.0, 1.0)  # their extra albedo factor, uniform in this range
     max_per_cell: int = 3  # cap on candidates per cell (cost)
     tables: dict = field(default=None, repr=False)
 
@@ -286,6 +308,9 @@ class SurfaceDetail:
         if name in RUBBLE_PILES:
             base = dict(crater_density=0.8, crater_depth=0.3, boulder_density=1.2, boulder_radius_max=1.5,
                         boulder_height=0.45, boulder_octaves=4, max_per_cell=2)
+            if name == "bennu":  # Golish et al. 2021 (Icarus 357, 113724): median normal albedo 0.046, a
+                # distribution ~25 % FWHM with a long bright tail, sparse boulders above 0.10 (> 2.2x median)
+                base.update(boulder_albedo_sigma=0.11, bright_fraction=0.02, bright_factor=(2.2, 3.0))
         elif name == "67p":
             base = dict(crater_density=0.5, boulder_density=0.5, boulder_radius_max=0.8, noise_amplitude=0.08)
         else:
@@ -328,7 +353,9 @@ class SurfaceDetail:
             bo_h=np.full(len(kb), self.boulder_height),
             no_lam=no_lam, no_amp=no_amp, no_rot=rots(len(kn)), no_salt=salts(len(kn)),
             ncand=np.concatenate([cr_n, bo_n]).astype(np.int64),
-            al_lam=al_lam, al_amp=al_amp, al_rot=rots(3), al_salt=salts(3))
+            al_lam=al_lam, al_amp=al_amp, al_rot=rots(3), al_salt=salts(3),
+            al_bo=np.array([*self.boulder_albedo, self.boulder_albedo_sigma, self.bright_fraction,
+                            *self.bright_factor], np.float64))
         # bounds of h for the ray march: from h at random points of a plane patch, with margin
         # (an occasional higher peak is cut: its rays miss)
         P = np.random.default_rng([self.seed, 77]).uniform(-50 * L, 50 * L, (20000, 3))
@@ -346,7 +373,7 @@ class SurfaceDetail:
     @property
     def albedo_args(self):
         t = self.tables
-        return t["al_lam"], t["al_amp"], t["al_rot"], t["al_salt"]
+        return t["al_lam"], t["al_amp"], t["al_rot"], t["al_salt"], t["al_bo"]
 
     def height(self, X, albedo: bool = False):
         """h (N,), grad h (N, 3) [and albedo factor (N,)] at body-frame points X (N, 3)."""
@@ -357,7 +384,7 @@ class SurfaceDetail:
 
 @njit(cache=True)
 def _height_many(X, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-                 no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt):
+                 no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo):
     n = X.shape[0]
     h = np.empty(n)
     g = np.empty((n, 3))
@@ -365,14 +392,14 @@ def _height_many(X, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_
     for i in range(n):
         h[i], g[i, 0], g[i, 1], g[i, 2], a[i] = _height(
             X[i, 0], X[i, 1], X[i, 2], cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-            bo_h, no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, 0.0)
+            bo_h, no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)
     return h, g, a
 
 
 @njit(cache=True)
 def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell, cr_p, cr_rot, cr_salt, cr_depth,
                bo_cell, bo_p, bo_rot, bo_salt, bo_h, no_lam, no_amp, no_rot, no_salt, ncand,
-               al_lam, al_amp, al_rot, al_salt):
+               al_lam, al_amp, al_rot, al_salt, al_bo):
     """First crossing of rays ``C + s D`` (D (N, 3) unit) with the displaced surface of the facet hit
     at range ``s0`` with normal ``N``. Returns s (NaN: none), grad h, albedo factor, height at root.
 
@@ -407,7 +434,7 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
             y = C[1] + s_b * D[i, 1]
             z = C[2] + s_b * D[i, 2]
             hv = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-                         bo_h, no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, 0.0)[0]
+                         bo_h, no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)[0]
             g_b = (s0[i] - s_b) * dn - hv
             if g_b <= 0.0:
                 found = True
@@ -426,7 +453,7 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
             last = k == n_refine
             hv, gx, gy, gz, alb = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p,
                                           bo_rot, bo_salt, bo_h, no_lam, no_amp, no_rot, no_salt, ncand, last,
-                                          al_lam, al_amp, al_rot, al_salt, s * pix_angle if last else 0.0)
+                                          al_lam, al_amp, al_rot, al_salt, al_bo, s * pix_angle if last else 0.0)
             if last:
                 break
             g_m = (s0[i] - s) * dn - hv
@@ -449,7 +476,7 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
 
 @njit(cache=True)
 def _horizon(X, N, H0, S, h_max, steps, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-             bo_h, no_lam, no_amp, no_rot, no_salt, ncand, al_lam, al_amp, al_rot, al_salt):
+             bo_h, no_lam, no_amp, no_rot, no_salt, ncand, al_lam, al_amp, al_rot, al_salt, al_bo):
     """Self-shadow of the relief: march from surface points X (N, 3) towards the Sun S (3,) at
     distances ``steps`` and report True where the relief rises above the sun ray. ``N`` are the facet
     normals, ``H0`` (N,) the heights of X above them (= h(X) on the surface)."""
@@ -467,7 +494,7 @@ def _horizon(X, N, H0, S, h_max, steps, cr_cell, cr_p, cr_rot, cr_salt, cr_depth
             y = X[i, 1] + t * S[1]
             z = X[i, 2] + t * S[2]
             hv = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-                         no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, 0.0)[0]
+                         no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)[0]
             if hv > ray_h:
                 out[i] = True
                 break
