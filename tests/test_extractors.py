@@ -52,8 +52,23 @@ def test_bad_names_and_options():
         get_extractor("superpoint")
     with pytest.raises(UserError, match="unknown option"):
         get_extractor("sift", n_feature=3)
-    with pytest.raises(ValueError, match="uint8"):
-        get_extractor("sift")(np.zeros((5, 5, 3), np.uint8))
+    with pytest.raises(ValueError, match="colour"):
+        get_extractor("sift")(np.zeros((5, 5, 2), np.uint8))
+
+
+def test_colour_and_float_images_are_converted():
+    """Colour (RGB luma) and float / 16-bit images (percentile stretch) give the features of the
+    equivalent uint8 gray image."""
+    from didymosnet.features.io import to_uint8
+
+    img = read_gray(tag_frames()[0])
+    ext = get_extractor("sift", n_features=300)
+    ref = ext(img)
+    rgb = np.repeat(img[..., None], 3, axis=2)
+    assert np.array_equal(ext(rgb).keypoints.xy, ref.keypoints.xy)
+    f = img.astype(np.float32) / 255.0
+    assert np.array_equal(ext(f).keypoints.xy, ext(to_uint8(f)).keypoints.xy)
+    assert len(ext(img.astype(np.uint16) * 200).keypoints) > 100
 
 
 def test_xfeat_extractor_matches_a_shifted_image():

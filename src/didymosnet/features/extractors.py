@@ -90,9 +90,20 @@ class Extractor:
 
 
 def _check_image(img) -> np.ndarray:
+    """H×W uint8 gray as it is; colour (H×W×3 RGB, H×W×4 RGBA) → gray (ITU-R 601 luma, as PIL's "L");
+    any other dtype (float, 16-bit) → uint8 by the percentile stretch of :func:`features.io.to_uint8`."""
     img = np.asarray(img)
-    if img.ndim != 2 or img.dtype != np.uint8:
-        raise ValueError(f"expected an H×W uint8 gray image, got {img.dtype} {img.shape}")
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    if img.ndim == 3 and img.shape[2] in (3, 4):
+        luma = img[..., :3].astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+        img = np.clip(luma + 0.5, 0, 255).astype(np.uint8) if img.dtype == np.uint8 else luma
+    if img.ndim != 2:
+        raise ValueError(f"expected an H×W gray or H×W×3 colour image, got {img.dtype} {img.shape}")
+    if img.dtype != np.uint8:
+        from .io import to_uint8
+
+        img = to_uint8(img)
     return np.ascontiguousarray(img)
 
 
