@@ -88,3 +88,24 @@ def test_xfeat_extractor_matches_a_shifted_image():
     d = fa.keypoints.xy[m[:, 0]] - fb.keypoints.xy[m[:, 1]]
     ok = np.all(np.abs(d - [7, 4]) < 1.5, axis=1)
     assert len(m) > 50 and ok.mean() > 0.6
+
+
+def test_engine_cache_gives_the_same_descriptors_without_torch(tmp_path, monkeypatch):
+    """The second build of a binary-layer extractor loads its cached .dnet (no torch import, checked
+    in a fresh process) and describes bit for bit as the first."""
+    import os
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("DIDYMOSNET_CACHE", str(tmp_path))
+    img = read_gray(tag_frames()[0])
+    first = get_extractor("fast+didymosnet_pm", n_features=300)
+    assert first.net is not None and list((tmp_path / "engines").glob("didymosnet_pm-*.dnet"))
+    second = get_extractor("fast+didymosnet_pm", n_features=300)
+    assert second.net is None and second.version == first.version
+    assert np.array_equal(first(img).descriptors, second(img).descriptors)
+    code = ("import sys; from didymosnet.features.extractors import get_extractor; "
+            "e = get_extractor('fast+didymosnet_pm'); print('torch' in sys.modules, e.backend)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "DIDYMOSNET_CACHE": str(tmp_path)})
+    assert out.stdout.split() == ["False", "engine"]

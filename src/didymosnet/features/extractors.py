@@ -171,6 +171,9 @@ class PatchNet(Extractor):
             raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL or fast+MODEL")
         self.detector = "sift" if det == "dog" else "fast"
         self.model_name = model
+        self._engine = None
+        if self._load_cached_engine():
+            return
         from ..models import build_model, get_spec, load_weights
         from ..models.zoo import pretrained_path
 
@@ -195,12 +198,63 @@ class PatchNet(Extractor):
         if backend not in ("engine", "torch"):
             raise UserError(f"unknown backend {backend!r}; valid: engine, torch")
         self.backend = backend
-        self._engine = None
         if backend == "engine":
             from ..engine.export import to_engine
 
             kw = {"threads": int(self.conf["threads"])} if self.conf["threads"] else {}
             self._engine = to_engine(self.net, **kw)
+            self._store_engine()
+
+    # Cold start (issue #18): the exported engine of a weights file is cached, so that building a
+    # binary-layer extractor the next time imports neither torch nor the zoo.
+    def _cache_path(self) -> Path | None:
+        import os
+
+        w = self.conf["weights"]
+        if w is None:
+            w = Path(__file__).resolve().parents[1] / "weights" / f"{self.model_name}.pt"
+        w = Path(w)
+        if not w.is_file() or self.conf["backend"] not in (None, "engine") or not self.model_name.isidentifier():
+            return None
+        from ..engine import format as dnet_format
+
+        h = hashlib.sha256(w.read_bytes()).hexdigest()[:16]
+        eng_dir = Path(dnet_format.__file__).parent  # the exporter's own code is part of the key
+        code = hashlib.sha256(b"".join((eng_dir / f).read_bytes() for f in ("export.py", "format.py"))).hexdigest()[:8]
+        root = Path(os.environ.get("DIDYMOSNET_CACHE") or Path.home() / ".cache" / "didymosnet")
+        self._weights_file = w
+        return root / "engines" / f"{self.model_name}-{h}-{code}.dnet"
+
+    def _load_cached_engine(self) -> bool:
+        p = self._cache_path()
+        if p is None or not p.is_file():
+            return False
+        from ..engine.runtime import Engine
+
+        try:
+            kw = {"threads": int(self.conf["threads"])} if self.conf["threads"] else {}
+            eng = Engine.load(p, **kw)
+        except Exception:  # noqa: BLE001 - a damaged cache file is rebuilt
+            return False
+        if eng.name != self.model_name:
+            return False
+        self._engine, self.backend, self.net = eng, "engine", None
+        self.binary, self.dim, self.weights = eng.binary, eng.dim, self._weights_file
+        return True
+
+    def _store_engine(self) -> None:
+        p = self._cache_path()
+        if p is None or self.weights is None:
+            return
+        try:
+            from ..engine.export import export_model
+            from ..outputs import atomic_output
+
+            p.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_output(p, overwrite=True) as tmp:
+                export_model(self.net, tmp)
+        except OSError:  # a read-only home: no cache, no harm
+            pass
 
     @property
     def version(self) -> str:
