@@ -32,7 +32,7 @@ def client():
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     out = tmp_path_factory.mktemp("scene") / "bennu"
-    render_scene("bennu", out, 10, seed=4, conf=RenderConf(size=128), workers=1, progress=False)
+    render_scene("bennu", out, 12, seed=4, conf=RenderConf(size=160), workers=1, progress=False)
     return out
 
 
@@ -70,7 +70,7 @@ def test_render_on_cluster_is_byte_identical(tmp_path, client):
 def test_make_patches_on_cluster_equals_serial(tmp_path, scene, client):
     make_patches([scene], tmp_path / "serial.h5", workers=1, progress=False, log=lambda *a: None)
     make_patches([scene], tmp_path / "dask.h5", progress=False, log=lambda *a: None, cluster=client)
-    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 50
+    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 60
 
 
 def test_make_patches_survives_a_killed_worker(tmp_path, scene, monkeypatch):
@@ -98,7 +98,7 @@ def test_make_patches_survives_a_killed_worker(tmp_path, scene, monkeypatch):
         make_patches([scene], tmp_path / "dask.h5", progress=False, log=lambda *a: None, cluster=c)
     cl.close()
     assert killed
-    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 50
+    assert _h5_equal(tmp_path / "serial.h5", tmp_path / "dask.h5") > 60
 
 
 def test_eval_stereo_on_cluster_same_records(tmp_path, scene, client):

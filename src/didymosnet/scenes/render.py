@@ -144,7 +144,7 @@ class Renderer:
         if with_image:
             image, gain = expose(rad_full.reshape(H, W), rng, conf.bits, conf.full_well, conf.read_noise,
                                  conf.psf_sigma, valid=mask)
-            info["gain_e_per_IF"] = float(gain)
+            info["gain_e_per_IF"] = float(f"{gain:.9g}")  # metadata: no last-bit float noise in scene.json
         return image, depth, mask, info
 
 
@@ -153,7 +153,10 @@ _WORKER: dict = {}
 
 
 def _init_worker(shape, detail_kw, threads):
+    import cv2
+
     set_threads(threads)
+    cv2.setNumThreads(1)  # every path renders with one OpenCV thread: the same floats everywhere
     detail = SurfaceDetail(**detail_kw) if detail_kw is not None else None
     _WORKER["r"] = Renderer(shape, detail)
 
@@ -211,7 +214,10 @@ def _cluster_render_task(shape_spec, detail_kw, task):
     from ..cluster import worker_cache
 
     def build():
+        import cv2
+
         set_threads(1)
+        cv2.setNumThreads(1)
         detail = SurfaceDetail(**detail_kw) if detail_kw is not None else None
         return Renderer(load_shape(shape_spec), detail)
 
@@ -234,10 +240,16 @@ def _run_pool(shape, detail, tasks, workers, desc, progress, cluster=None, shape
         return results
     workers = max(1, int(workers))
     if workers == 1:
-        _init_worker(shape, _detail_kw(detail), 1)
-        for task in tqdm(tasks, desc=desc, disable=not progress, unit="img"):
-            n, info = _render_task(*task)
-            results[n] = info
+        import cv2
+
+        n_cv = cv2.getNumThreads()
+        try:
+            _init_worker(shape, _detail_kw(detail), 1)
+            for task in tqdm(tasks, desc=desc, disable=not progress, unit="img"):
+                n, info = _render_task(*task)
+                results[n] = info
+        finally:
+            cv2.setNumThreads(n_cv)  # the caller's OpenCV threads as they were
         return results
     import multiprocessing as mp
 
