@@ -46,6 +46,15 @@ def parse_cluster(spec: str) -> tuple[str, object]:
     raise UserError(f"--cluster {spec!r}: use local:N (N worker processes here) or tcp://HOST:PORT (a scheduler)")
 
 
+def check_cluster(spec) -> None:
+    """Refuse a bad ``--cluster`` value (or a missing dask.distributed) before any output is touched."""
+    if spec is None:
+        return
+    _import_distributed()
+    if isinstance(spec, str):
+        parse_cluster(spec)
+
+
 def _import_distributed():
     try:
         import distributed

@@ -521,6 +521,10 @@ def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False
     from ..outputs import check_output
 
     check_output(out, overwrite)  # parent folders, not a folder, no replacement without overwrite
+    if cluster is not None:
+        from ..cluster import check_cluster
+
+        check_cluster(cluster)
     partial = out.with_name(out.name + ".partial")
     work = out.with_name(out.name + ".partial.work")
     scenes = [_open_scene(d) for d in scene_dirs]  # fail early on bad folders

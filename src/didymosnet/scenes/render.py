@@ -279,6 +279,10 @@ def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | Non
     the scene folder.
     """
     conf = conf or RenderConf()
+    if cluster is not None:
+        from ..cluster import check_cluster
+
+        check_cluster(cluster)
     if n_images < 1:
         raise UserError(f"--n-images must be >= 1, got {n_images}")
     if conf.size < 8:
@@ -346,6 +350,10 @@ def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: boo
     """Render range maps and masks for an existing posed scene with ``mesh`` (no relief), leaving its
     images and COLMAP model untouched. Masks are lit-and-visible where scene.json has Sun vectors,
     visible otherwise."""
+    if cluster is not None:
+        from ..cluster import check_cluster
+
+        check_cluster(cluster)
     scene = load_scene(scene_dir)
     shape = load_shape(mesh)
     conf = RenderConf(detail=False, shadows=shadows)
