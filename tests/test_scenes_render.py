@@ -184,3 +184,20 @@ def test_contact_sheet(bennu_scene, tmp_path):
     out = contact_sheet([bennu_scene], tmp_path / "c.png", n_per_scene=3, thumb=96)
     im = Image.open(out)
     assert im.size == (3 * 100 + 4, 2 * 100 + 4)
+
+
+def test_render_pool_after_parallel_opencv_does_not_hang(tmp_path):
+    """A fork pool render (workers=2) after the parent ran multi-threaded OpenCV code (the demo's
+    order: SIFT first, then render) finishes: no OpenCV thread-pool call inside a forked child."""
+    import subprocess
+    import sys
+
+    code = ("import cv2, numpy as np, sys; cv2.setNumThreads(2); "
+            "cv2.SIFT_create(500).detect(np.random.default_rng(0).integers(0, 255, (512, 512), dtype=np.uint8), None); "
+            "from didymosnet.scenes.render import RenderConf, render_scene; "
+            "render_scene('bennu', sys.argv[1], 2, seed=1, conf=RenderConf(size=64), workers=2, progress=False); "
+            "print(cv2.getNumThreads())")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s")], capture_output=True, text=True,
+                         timeout=240)
+    assert out.returncode == 0, out.stderr[-500:]
+    assert out.stdout.split()[-1] == "2"  # the caller's OpenCV threads are restored

@@ -153,10 +153,9 @@ _WORKER: dict = {}
 
 
 def _init_worker(shape, detail_kw, threads):
-    import cv2
-
+    # OpenCV runs single-threaded in every render path (the same floats everywhere): the callers set
+    # it — never here, since in a forked child cv2.setNumThreads waits for the parent's threads.
     set_threads(threads)
-    cv2.setNumThreads(1)  # every path renders with one OpenCV thread: the same floats everywhere
     detail = SurfaceDetail(**detail_kw) if detail_kw is not None else None
     _WORKER["r"] = Renderer(shape, detail)
 
@@ -243,6 +242,7 @@ def _run_pool(shape, detail, tasks, workers, desc, progress, cluster=None, shape
         import cv2
 
         n_cv = cv2.getNumThreads()
+        cv2.setNumThreads(1)
         try:
             _init_worker(shape, _detail_kw(detail), 1)
             for task in tqdm(tasks, desc=desc, disable=not progress, unit="img"):
@@ -253,13 +253,22 @@ def _run_pool(shape, detail, tasks, workers, desc, progress, cluster=None, shape
         return results
     import multiprocessing as mp
 
+    import cv2
+
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(shape, _detail_kw(detail), 1)) as ex:
-        futs = [ex.submit(_render_task, *task) for task in tasks]
-        for f in tqdm(as_completed(futs), total=len(futs), desc=desc, disable=not progress, unit="img"):
-            n, info = f.result()
-            results[n] = info
+    # A forked child inherits OpenCV's thread-pool state but not its threads: shrink the pool to one
+    # thread before forking (the children then render single-threaded) and restore it afterwards.
+    n_cv = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(shape, _detail_kw(detail), 1)) as ex:
+            futs = [ex.submit(_render_task, *task) for task in tasks]
+            for f in tqdm(as_completed(futs), total=len(futs), desc=desc, disable=not progress, unit="img"):
+                n, info = f.result()
+                results[n] = info
+    finally:
+        cv2.setNumThreads(n_cv)
     return results
 
 
