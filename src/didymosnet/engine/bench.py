@@ -162,27 +162,18 @@ class _Row:
                 desc = sample_descriptors(kp, dmap).numpy()
             t2 = time.perf_counter()
             return {"detect_ms": t_dense + (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t2 - t1) * 1e3}, desc
-        if self.describer == "sift":  # OpenCV end to end (its descriptor needs its packed octaves)
+        if self.describer in ("sift", "orb"):  # OpenCV end to end (SIFT's descriptor needs its packed octaves)
             import cv2
 
             t0 = time.perf_counter()
-            sift = cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True)
-            kps = sift.detect(img, None)[:n]
+            cvf = cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True) if self.describer == "sift" \
+                else cv2.ORB_create(nfeatures=n)
+            kps = cvf.detect(img, None)[:n]
             t1 = time.perf_counter()
-            _, desc = sift.compute(img, kps)
+            _, desc = cvf.compute(img, kps)
             t3 = time.perf_counter()
-            desc = np.zeros((0, 128), np.float32) if desc is None else desc
-            return {"detect_ms": (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t3 - t1) * 1e3}, desc
-        if self.describer == "orb":  # OpenCV end to end: FAST pyramid + rBRIEF
-            import cv2
-
-            t0 = time.perf_counter()
-            orb = cv2.ORB_create(nfeatures=n)
-            kps = orb.detect(img, None)[:n]
-            t1 = time.perf_counter()
-            _, desc = orb.compute(img, kps)
-            t3 = time.perf_counter()
-            desc = np.zeros((0, 32), np.uint8) if desc is None else desc
+            if desc is None:
+                desc = np.zeros((0, 128), np.float32) if self.describer == "sift" else np.zeros((0, 32), np.uint8)
             return {"detect_ms": (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t3 - t1) * 1e3}, desc
         if self.describer == "xfeat":  # one dense network pass gives keypoints and descriptors
             self.net.conf["n_features"] = n

@@ -166,6 +166,34 @@ def _nearest(tree: cKDTree, angles: np.ndarray, uv: np.ndarray, pred: np.ndarray
     return best
 
 
+def _assign_nearest(reason, cand, ib_of, xy_b, angle_b, uv, pred, max_px) -> None:
+    """The ``not_found`` test for A's candidates ``cand`` (their positions ``uv`` in B): the nearest
+    B keypoint (:func:`_nearest`) goes into ``ib_of``; none within ``max_px`` → reason 4. In place."""
+    if len(xy_b) and len(cand):
+        j = _nearest(cKDTree(xy_b), angle_b, uv[cand], pred[cand], max_px)
+        reason[cand[j < 0]] = 4
+        ib_of[cand[j >= 0]] = j[j >= 0]
+    else:
+        reason[cand] = 4
+
+
+def _scale_and_angle(reason, ib_of, gt_ratio, scale_a, scale_b, angle_b, pred, scale_tol, angle_tol) -> np.ndarray:
+    """The last tests, ``scale_mismatch`` (η_B/η_A against ``gt_ratio(cand)``, relative ``scale_tol``)
+    and, with ``angle_tol`` (degrees), ``orientation_mismatch`` against the predicted angle ``pred``;
+    marks the survivors ``kept`` and returns their indices into A. In place on ``reason``."""
+    cand = np.flatnonzero(reason < 0)
+    if len(cand):
+        est = scale_b[ib_of[cand]] / scale_a[cand]
+        reason[cand[np.abs(est / gt_ratio(cand) - 1.0) > scale_tol]] = 6
+    cand = np.flatnonzero(reason < 0)
+    if len(cand) and angle_tol is not None:
+        diff = np.abs(np.angle(np.exp(1j * (angle_b[ib_of[cand]] - pred[cand]))))
+        reason[cand[~(np.degrees(diff) <= angle_tol)]] = 7  # NaN prediction fails too
+    keep = np.flatnonzero(reason < 0)
+    reason[keep] = 8
+    return keep
+
+
 @dataclass
 class PairResult:
     """Kept correspondences of one pair: indices ``ia``/``ib`` into the two keypoint sets,
@@ -199,11 +227,7 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
     pred_ab = np.full(na, np.nan)
     if nb and len(cand):
         pred_ab = predicted_angle(a, va, vb, uv_ab)
-        j = _nearest(cKDTree(b.kp.xy), b.kp.angle, uv_ab[cand], pred_ab[cand], max_px)
-        reason[cand[j < 0]] = 4
-        ib_of[cand[j >= 0]] = j[j >= 0]
-    else:
-        reason[cand] = 4
+    _assign_nearest(reason, cand, ib_of, b.kp.xy, b.kp.angle, uv_ab, pred_ab, max_px)
     cand = np.flatnonzero(reason < 0)
     if len(cand):
         # reverse: every B keypoint projected into A, nearest A keypoint within max_px
@@ -215,20 +239,8 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
             back[ok_b] = _nearest(cKDTree(a.kp.xy), a.kp.angle, uv_ba[ok_b], pred_ba[ok_b], max_px)
         mutual = back[ib_of[cand]] == cand
         reason[cand[~mutual]] = 5
-    cand = np.flatnonzero(reason < 0)
-    if len(cand):
-        jb = ib_of[cand]
-        gt = a.gsd[cand] / b.gsd[jb]  # expected eta_B / eta_A
-        est = b.kp.scale[jb] / a.kp.scale[cand]
-        bad = np.abs(est / gt - 1.0) > scale_tol
-        reason[cand[bad]] = 6
-    cand = np.flatnonzero(reason < 0)
-    if len(cand) and angle_tol is not None:
-        diff = np.abs(np.angle(np.exp(1j * (b.kp.angle[ib_of[cand]] - pred_ab[cand]))))
-        bad = ~(np.degrees(diff) <= angle_tol)  # NaN prediction (no range 2 px away) fails too
-        reason[cand[bad]] = 7
-    keep = np.flatnonzero(reason < 0)
-    reason[keep] = 8
+    keep = _scale_and_angle(reason, ib_of, lambda c: a.gsd[c] / b.gsd[ib_of[c]],  # expected eta_B / eta_A
+                            a.kp.scale, b.kp.scale, b.kp.angle, pred_ab, scale_tol, angle_tol)
     for k, name in enumerate(REASONS):
         counts[name] = int(np.sum(reason == k))
     jb = ib_of[keep]

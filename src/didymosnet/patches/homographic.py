@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import UserError
 from .build import _map, patch_inside
-from .correspond import REASONS, _nearest
+from .correspond import REASONS, _assign_nearest, _nearest, _scale_and_angle
 from .storage import FORMAT, FORMAT_VERSION, PatchWriter
 from .tracks import build_tracks, scale_check_tracks
 
@@ -221,12 +221,7 @@ def _match(kp_a, kp_b, Hab, valid_b, conf):
     cand = np.flatnonzero(reason < 0)
     ib_of = np.full(na, -1, np.int64)
     pred = predicted_angle_h(Hab, kp_a.xy, kp_a.angle) if na else np.zeros(0)
-    if len(kp_b) and len(cand):
-        j = _nearest(cKDTree(kp_b.xy), kp_b.angle, uv[cand], pred[cand], conf["max_px"])
-        reason[cand[j < 0]] = 4
-        ib_of[cand[j >= 0]] = j[j >= 0]
-    else:
-        reason[cand] = 4
+    _assign_nearest(reason, cand, ib_of, kp_b.xy, kp_b.angle, uv, pred, conf["max_px"])
     cand = np.flatnonzero(reason < 0)
     if len(cand):
         Hba = np.linalg.inv(Hab)
@@ -237,18 +232,8 @@ def _match(kp_a, kp_b, Hab, valid_b, conf):
             pb = predicted_angle_h(Hba, kp_b.xy[ok], kp_b.angle[ok])
             back[ok] = _nearest(cKDTree(kp_a.xy), kp_a.angle, uvb[ok], pb, conf["max_px"])
         reason[cand[back[ib_of[cand]] != cand]] = 5
-    cand = np.flatnonzero(reason < 0)
-    if len(cand):
-        jb = ib_of[cand]
-        gt = local_scale(Hab, kp_a.xy[cand])  # expected eta_b / eta_a
-        est = kp_b.scale[jb] / kp_a.scale[cand]
-        reason[cand[~(np.abs(est / gt - 1.0) <= conf["scale_tol"])]] = 6
-    cand = np.flatnonzero(reason < 0)
-    if len(cand) and conf["angle_tol"] is not None:
-        diff = np.abs(np.angle(np.exp(1j * (kp_b.angle[ib_of[cand]] - pred[cand]))))
-        reason[cand[~(np.degrees(diff) <= conf["angle_tol"])]] = 7
-    keep = np.flatnonzero(reason < 0)
-    reason[keep] = 8
+    keep = _scale_and_angle(reason, ib_of, lambda c: local_scale(Hab, kp_a.xy[c]),  # expected eta_b / eta_a
+                            kp_a.scale, kp_b.scale, kp_b.angle, pred, conf["scale_tol"], conf["angle_tol"])
     counts = np.array([np.sum(reason == k) for k in range(len(REASONS))], np.int64)
     res = np.linalg.norm(uv[keep] - kp_b.xy[ib_of[keep]], axis=1).astype(np.float32)
     return keep, ib_of[keep], res, counts
