@@ -3,7 +3,7 @@
     python benchmarks/engine_profile.py [--models didymosnet,didymosnet_pmp] [--repeats 200]
         [--json benchmarks/results/engine_profile.json]
 
-For each model: :func:`didymosnet.engine.bench.profile_engine` (CPU µs per patch of the first
+For each model: :func:`didymosnet.eval.runtime.profile_engine` (CPU µs per patch of the first
 layer and of each binary layer, with its popcount GEMM alone and the GEMM's binary MAC rate),
 plus the wall time per descriptor of ``Engine.describe`` on 1000 random patches (median of 5,
 which includes the float tail that the per-layer profile leaves out).
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from didymosnet.engine.bench import profile_engine
+from didymosnet.eval.runtime import profile_engine
 from didymosnet.engine.export import to_engine
 from _common import write_json
 from didymosnet.machine import machine_description

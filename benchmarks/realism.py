@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def real_images(body: str):
     from didymosnet.data import near_msi_frames, tag_sequence
     from didymosnet.features.io import read_gray
-    from didymosnet.tools.images import tag_mask
+    from didymosnet.features.masks import tag_mask
 
     if body == "bennu":
         fr = tag_sequence()

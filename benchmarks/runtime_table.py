@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from didymosnet.engine.bench import format_markdown, ratios, run_benchmark
+from didymosnet.eval.runtime import format_markdown, ratios, run_benchmark
 
 
 def write(out: Path, runs: dict) -> None:

@@ -57,7 +57,7 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path, image
 
     from didymosnet.tools.colmap_export import export_colmap
     from didymosnet.tools.extract import extract_features
-    from didymosnet.tools.h5files import read_matches
+    from didymosnet.features.h5files import read_matches
     from didymosnet.tools.matching import match_features
 
     t0 = time.perf_counter()

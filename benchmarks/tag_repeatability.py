@@ -29,7 +29,7 @@ def main(argv=None) -> int:
 
     from didymosnet.data import TAG_HELDOUT_FRAMES, tag_sequence
     from didymosnet.machine import machine_description
-    from didymosnet.tools.images import tag_mask
+    from didymosnet.features.masks import tag_mask
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n-features", type=int, default=2000)

@@ -1,4 +1,4 @@
-"""Test-wide settings: the engine cache of the extractors (features.extractors.PatchNet) goes to a
+"""Test-wide settings: the engine cache of the extractors (extractors.PatchNet) goes to a
 temporary folder, not the user's ~/.cache."""
 
 import pytest

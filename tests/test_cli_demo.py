@@ -30,7 +30,7 @@ def test_ground_truth_correctness_on_a_plane():
     plane's range map are correct, 5 px off or swapped are not, points off the far frame are not."""
     import numpy as np
 
-    from didymosnet.patches.correspond import View
+    from didymosnet.scenes.views import View
     from didymosnet.scenes.geometry import pixel_grid, pixel_rays, project
     from didymosnet.scenes.scene import Camera
 

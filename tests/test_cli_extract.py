@@ -16,10 +16,10 @@ import pytest
 
 from didymosnet.cli import main
 from didymosnet.data import tag_frames
-from didymosnet.features.extractors import get_extractor
+from didymosnet.extractors import get_extractor
 from didymosnet.features.io import read_gray
-from didymosnet.tools import h5files
-from didymosnet.tools.h5files import _text
+from didymosnet.features import h5files
+from didymosnet.features.h5files import _text
 
 
 def _cli(*argv):
@@ -29,7 +29,7 @@ def _cli(*argv):
 def test_roundtrip_layout(tmp_path, capsys):
     out = tmp_path / "f.h5"
     assert _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "300", "--out", out,
-                "--quiet") == 0
+                "--quiet", "--mask", "none") == 0
     with h5py.File(out) as f:
         assert _text(f.attrs["feature"]) == "sift" and _text(f.attrs["version"]) == "sift"
         assert sorted(f) == ["tag_00.png", "tag_05.png"]  # keyed by path relative to the root
@@ -46,6 +46,22 @@ def test_roundtrip_layout(tmp_path, capsys):
     np.testing.assert_allclose(d, ref.descriptors, atol=1e-6)
     feats = h5files.read_features(out)
     assert set(feats["images"]) == {"tag_00.png", "tag_05.png"}
+
+
+def test_one_mask_rule_for_bundled_tag_frames(tmp_path):
+    """extract, like match-images and track, masks the TAGSAM arm of the bundled TAG data by default."""
+    from didymosnet.features.masks import tag_mask
+
+    outs = {}
+    for m in (None, "tag", "none"):
+        outs[m] = tmp_path / f"{m}.h5"
+        args = ("extract", tag_frames()[0], "--features", "sift", "--n-features", "500", "--out", outs[m], "--quiet")
+        assert _cli(*args, *(("--mask", m) if m else ())) == 0
+    xy = {m: h5files.read_features(p)["images"]["tag_00.png"]["keypoints"] for m, p in outs.items()}
+    assert np.array_equal(xy[None], xy["tag"])
+    arm = tag_mask((400, 400)) == 0
+    on_arm = {m: int(arm[np.rint(v[:, 1]).astype(int), np.rint(v[:, 0]).astype(int)].sum()) for m, v in xy.items()}
+    assert on_arm["tag"] == 0 and on_arm["none"] > 20
 
 
 def test_binary_descriptors_uint8(tmp_path):

@@ -10,9 +10,10 @@ import pytest
 
 from didymosnet.cli import main
 from didymosnet.data import tag_frames
-from didymosnet.tools import h5files
-from didymosnet.tools.matching import make_pairs, verify
-from didymosnet.tools.h5files import _text
+from didymosnet.features import h5files
+from didymosnet.features.geometry import verify
+from didymosnet.tools.matching import make_pairs
+from didymosnet.features.h5files import _text
 
 
 def _cli(*argv):

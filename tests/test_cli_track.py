@@ -63,7 +63,7 @@ def test_track_gif_with_mask_and_plot(tmp_path, capsys):
         tid, fr, xy = f["observations/track_id"][()], f["observations/frame"][()], f["observations/xy"][()]
     assert len(tid) == len(fr) == len(xy) and np.all(np.diff(tid) >= 0)
     # no keypoint on the masked TAGSAM arm
-    from didymosnet.tools.images import tag_mask
+    from didymosnet.features.masks import tag_mask
 
     m = tag_mask()
     k = np.concatenate(tr.keypoints).round().astype(int).clip(0, 399)

@@ -8,6 +8,8 @@ import torch
 from didymosnet.errors import UserError
 from didymosnet.eval import patches as ep
 from didymosnet.eval import stereo as es
+from didymosnet.extractors import check_features
+from didymosnet.features import geometry as geo
 from didymosnet.metrics import pose_auc
 
 
@@ -51,11 +53,11 @@ def test_summarize_means_percent_and_auc():
 
 def test_pose_error_known_rotation_and_translation():
     t = np.array([1.0, 0, 0])
-    assert es.pose_error(rot_z(10), t, np.eye(3), t) == pytest.approx(10.0)
-    assert es.pose_error(np.eye(3), [0, 1.0, 0], np.eye(3), t) == pytest.approx(90.0)
-    assert es.pose_error(np.eye(3), -3 * t, np.eye(3), t) == pytest.approx(0.0, abs=1e-6)  # sign-free
-    assert es.pose_error(rot_z(3), [np.cos(0.2), np.sin(0.2), 0], np.eye(3), t) == pytest.approx(np.degrees(0.2))
-    assert es.pose_error(np.eye(3), [0, 0, 0], np.eye(3), t) == es.FAIL_DEG
+    assert geo.pose_error(rot_z(10), t, np.eye(3), t) == pytest.approx(10.0)
+    assert geo.pose_error(np.eye(3), [0, 1.0, 0], np.eye(3), t) == pytest.approx(90.0)
+    assert geo.pose_error(np.eye(3), -3 * t, np.eye(3), t) == pytest.approx(0.0, abs=1e-6)  # sign-free
+    assert geo.pose_error(rot_z(3), [np.cos(0.2), np.sin(0.2), 0], np.eye(3), t) == pytest.approx(np.degrees(0.2))
+    assert geo.pose_error(np.eye(3), [0, 0, 0], np.eye(3), t) == geo.FAIL_DEG
 
 
 def _synthetic_pair(seed=0, n=80):
@@ -72,27 +74,27 @@ def _synthetic_pair(seed=0, n=80):
 
 def test_relative_pose_recovered_from_exact_matches():
     xa, xb, K, R, t = _synthetic_pair()
-    err = es.relative_pose_error(xa, xb, K, K, R, t)
+    err = geo.relative_pose_error(xa, xb, K, K, R, t)
     assert err < 0.5
     # the ground-truth relative pose from two body→camera poses
-    Rr, tr = es.relative_pose(np.eye(3), np.zeros(3), R, t)
+    Rr, tr = geo.relative_pose(np.eye(3), np.zeros(3), R, t)
     assert np.allclose(Rr, R) and np.allclose(tr, t)
 
 
 def test_ransac_failure_and_few_matches_give_180():
     xa, xb, K, R, t = _synthetic_pair()
-    assert es.relative_pose_error(xa[:4], xb[:4], K, K, R, t) == 180.0
+    assert geo.relative_pose_error(xa[:4], xb[:4], K, K, R, t) == 180.0
     same = np.repeat(xa[:1], 30, 0)  # all matches at one point: no essential matrix
-    assert es.relative_pose_error(same, same, K, K, R, t) == 180.0
-    assert es.relative_pose_error(np.zeros((0, 2)), np.zeros((0, 2)), K, K, R, t) == 180.0
+    assert geo.relative_pose_error(same, same, K, K, R, t) == 180.0
+    assert geo.relative_pose_error(np.zeros((0, 2)), np.zeros((0, 2)), K, K, R, t) == 180.0
 
 
 def test_unknown_feature_lists_valid_ones():
     with pytest.raises(UserError, match=r"unknown feature 'bogus'.*sift.*dog\+didymosnet.*superpoint"):
-        es.check_features(["sift", "bogus"])
+        check_features(["sift", "bogus"])
     with pytest.raises(UserError, match="unknown feature 'dog\\+nonet'"):
-        es.check_features(["dog+nonet"])
-    es.check_features(["sift", "orb", "dog+hynet", "fast+didymosnet_pm", "superpoint"])
+        check_features(["dog+nonet"])
+    check_features(["sift", "orb", "dog+hynet", "fast+didymosnet_pm", "superpoint"])
 
 
 def test_cli_unknown_feature_exit_2(tmp_path, capsys):

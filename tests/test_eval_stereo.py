@@ -22,7 +22,7 @@ def scene(tmp_path_factory):
 @pytest.fixture(scope="module")
 def sift_run(scene, tmp_path_factory):
     out = tmp_path_factory.mktemp("eval_out")
-    res = es.evaluate_stereo([scene], ["sift", "superpoint"], (500,), out_dir=out, plots_dir=out / "plots")
+    res = es.evaluate_stereo([scene], ["sift", "superpoint"], (500,), out_dir=out, figures=True)
     return out, res
 
 
@@ -68,13 +68,30 @@ def test_superpoint_without_weights_is_unavailable(sift_run):
 
 
 def test_plot_written(sift_run):
-    out, _ = sift_run
-    (png,) = (out / "plots").glob("stereo_*_float.png")
+    from didymosnet.tools.plots import plot_stereo
+
+    out, res = sift_run
+    (shown,) = res["figures"]  # one scene, float features only (superpoint is n/a)
+    assert not shown.binary and [r.feature for r in shown.rows] == ["sift"]
+    r = shown.rows[0]
+    assert len(r.correct) == len(r.matches) and 0 < r.correct.sum() <= r.gt
+    png = plot_stereo(out / "plots" / "stereo.png", shown)
+    assert png.stat().st_size > 10_000
+
+
+def test_cli_writes_figures_and_json(scene, tmp_path):
+    from didymosnet.cli import main
+
+    out = tmp_path / "s.json"
+    assert main(["eval", "stereo", str(scene), "--features", "sift", "--n-features", "200", "--max-pairs", "2",
+                 "--json", str(out), "--plots", str(tmp_path / "figs")]) == 0
+    assert "figures" not in json.loads(out.read_text())
+    (png,) = (tmp_path / "figs").glob("stereo_*_float.png")
     assert png.stat().st_size > 10_000
 
 
 def test_feature_cache_reused_and_invalidated(scene, tmp_path):
-    from didymosnet.features.extractors import get_extractor
+    from didymosnet.extractors import get_extractor
 
     sd = es.SceneData(scene)
     ids = sd.ids[:2]

@@ -6,7 +6,7 @@ import pytest
 from didymosnet.data import tag_frames
 from didymosnet.errors import UserError
 from didymosnet.features import read_gray
-from didymosnet.features.extractors import get_extractor, list_features
+from didymosnet.extractors import get_extractor, list_features
 from didymosnet.features.match import match_mutual_nn
 
 
@@ -104,7 +104,7 @@ def test_engine_cache_gives_the_same_descriptors_without_torch(tmp_path, monkeyp
     second = get_extractor("fast+didymosnet_pm", n_features=300)
     assert second.net is None and second.version == first.version
     assert np.array_equal(first(img).descriptors, second(img).descriptors)
-    code = ("import sys; from didymosnet.features.extractors import get_extractor; "
+    code = ("import sys; from didymosnet.extractors import get_extractor; "
             "e = get_extractor('fast+didymosnet_pm'); print('torch' in sys.modules, e.backend)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "DIDYMOSNET_CACHE": str(tmp_path)})

@@ -36,7 +36,7 @@ def test_damaged_vlen_heap_is_one_line():
     import time
 
     from didymosnet.errors import UserError
-    from didymosnet.tools import h5files
+    from didymosnet.features import h5files
 
     old = DATA / "features_vlen_old.h5"
     assert h5files.read_features(old)["feature"] == "orb"
@@ -49,7 +49,7 @@ def test_damaged_vlen_heap_is_one_line():
 def test_new_files_have_no_vlen_text(seeds):
     import h5py
 
-    from didymosnet.tools import h5files
+    from didymosnet.features import h5files
 
     with h5py.File(seeds["features_h5"]) as f:
         for k in f.attrs:

@@ -12,8 +12,8 @@ import numpy as np
 from didymosnet.cli import main
 from didymosnet.data import tag_frames
 from didymosnet.features.match import match_mutual_nn
-from didymosnet.tools import h5files
-from didymosnet.tools.h5files import _text
+from didymosnet.features import h5files
+from didymosnet.features.h5files import _text
 
 
 def names_to_pair(name0, name1, separator="/"):  # hloc.utils.io

@@ -92,7 +92,7 @@ def test_correspondences_are_exact_under_the_homography(homog):
     with h5py.File(out) as f:
         assert f.attrs["source"] == "homographic" and json.loads(f.attrs["bodies"]) == ["bennu", "bennu"]
     # no keypoint on the masked TAGSAM arm in view 0 (identity)
-    from didymosnet.tools.images import tag_mask
+    from didymosnet.features.masks import tag_mask
 
     m = tag_mask()
     v0 = (ds.image_id == 0) & (ds.scene == 0)

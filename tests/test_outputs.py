@@ -10,7 +10,7 @@ from didymosnet.cli import main
 from didymosnet.data import tag_frames
 from didymosnet.errors import UserError
 from didymosnet.outputs import atomic_dir, atomic_output, check_output, partial_path
-from didymosnet.tools.h5files import _text
+from didymosnet.features.h5files import _text
 
 
 def _sha(p):

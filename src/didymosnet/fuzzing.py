@@ -122,8 +122,8 @@ def _seed_patches(path: Path) -> Path:
 
 
 def _seed_features(path: Path, img) -> Path:
-    from .features.extractors import get_extractor
-    from .tools import h5files
+    from .extractors import get_extractor
+    from .features import h5files
 
     ext = get_extractor("orb", n_features=40)
     with h5files.open_h5(path, "a") as f:
@@ -348,7 +348,7 @@ def _load(loader: str, path: Path) -> None:
             if len(ds) > 1:
                 ds.perspective(np.array([0]), np.array([len(ds) - 1]))
     elif loader == "features_h5":
-        from .tools import h5files
+        from .features import h5files
         from .tools.matching import match_pair
 
         f = h5files.read_features(path)

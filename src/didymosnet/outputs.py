@@ -136,3 +136,10 @@ def write_text(path, text: str, overwrite: bool = True) -> Path:
     with atomic_output(path, overwrite=overwrite) as tmp:
         Path(tmp).write_text(text)
     return Path(path)
+
+
+def file_sha16(path) -> str:
+    """The first 16 hex digits of a file's SHA-256: how weights files are named in versions and tables."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]

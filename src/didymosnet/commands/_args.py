@@ -67,3 +67,25 @@ def image_size(s: str) -> int:
 def fov_deg(s: str) -> float:
     """A camera field of view in degrees, (0, 170]."""
     return _num(float, 0.0, 170.0, lo_open=True)(s)
+
+
+def default_of(obj, name: str):
+    """The library default of parameter or dataclass field ``name`` of ``obj``: every CLI default
+    is read from the library, so the two cannot drift apart."""
+    import dataclasses
+    import inspect
+
+    if dataclasses.is_dataclass(obj):
+        return {f.name: f.default for f in dataclasses.fields(obj)}[name]
+    return inspect.signature(obj).parameters[name].default
+
+
+MASK_HELP = ("mask image (nonzero = use), 'tag' (the built-in TAGSAM arm mask) or 'none'; default: 'tag' for "
+             "the bundled TAG data, else none (the same rule in extract, match-images and track)")
+
+
+def resolve_mask(spec, inputs):
+    """``--mask`` as given, else the one default rule (:func:`didymosnet.features.masks.default_mask_for`)."""
+    from ..features.masks import default_mask_for
+
+    return spec if spec is not None else default_mask_for(inputs)

@@ -25,7 +25,7 @@ def run(args) -> int:
     import sys
     from pathlib import Path
 
-    from ..engine.bench import NS, ROWS, format_markdown, ratios, run_benchmark
+    from ..eval.runtime import NS, ROWS, format_markdown, ratios, run_benchmark
     from ..errors import UserError
 
     if args.repeats < 5:

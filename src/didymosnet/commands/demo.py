@@ -20,13 +20,15 @@ examples:
   didymosnet demo --out /tmp/demo --weights runs/didymosnet/model.pt"""
 
 
+from ..defaults import DEMO_N_FEATURES
 from ._args import positive_int
 
 
 def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("didymosnet-demo"), help="output folder (default ./didymosnet-demo)")
     p.add_argument("--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: shipped)")
-    p.add_argument("--n-features", type=positive_int, default=1000, help="keypoints per image (default 1000)")
+    p.add_argument("--n-features", type=positive_int, default=DEMO_N_FEATURES,
+                   help="keypoints per image (default %(default)s)")
     p.add_argument("--fast", action="store_true", help="3 frames, 500 keypoints (CI smoke test)")
     p.add_argument("--random-weights", action="store_true",
                    help="run DidymosNet rows with UNTRAINED weights when none are shipped (pipeline test only)")

@@ -12,7 +12,8 @@ EPILOG = """examples:
 
 import argparse
 
-from ._args import angle_deg, nonneg_int, positive_int
+from ..eval.conf import StereoConf
+from ._args import angle_deg, default_of, nonneg_int, positive_int
 
 
 def _csv(s):
@@ -57,13 +58,17 @@ def add_arguments(p):
     sp.add_argument("--plots", metavar="DIR", help="write qualitative figures (Figures 3-4 style) here")
     sp.add_argument("--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: shipped)")
     sp.add_argument("--superpoint-weights", metavar="FILE", help="SuperPoint weights; without, SuperPoint is n/a")
-    sp.add_argument("--max-pairs", type=nonneg_int, default=100, help="pairs per scene, 0 = all (default 100)")
+    sp.add_argument("--max-pairs", type=nonneg_int, default=default_of(StereoConf, "max_pairs"),
+                    help="pairs per scene, 0 = all (default %(default)s)")
     sp.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
                     "(a running scheduler; workers need the same paths); docs/cluster.md")
-    sp.add_argument("--max-perspective", type=angle_deg, default=60.0, help="deg (default 60)")
-    sp.add_argument("--min-overlap", type=float, default=0.1, help="covisible fraction (default 0.1)")
-    sp.add_argument("--ransac-iters", type=positive_int, default=1000, help="RANSAC iteration cap (default 1000, OpenCV's)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--max-perspective", type=angle_deg, default=default_of(StereoConf, "max_perspective"),
+                    help="deg (default %(default)s)")
+    sp.add_argument("--min-overlap", type=float, default=default_of(StereoConf, "min_overlap"),
+                    help="covisible fraction (default %(default)s)")
+    sp.add_argument("--ransac-iters", type=positive_int, default=default_of(StereoConf, "ransac_iters"),
+                    help="RANSAC iteration cap (default %(default)s, OpenCV's)")
+    sp.add_argument("--seed", type=int, default=default_of(StereoConf, "seed"))
     sp.add_argument("--cache", metavar="DIR", help="feature cache root (default: next to --json)")
 
 
@@ -87,6 +92,7 @@ def run(args) -> int:
         return 0
     if args.eval_what == "stereo":
         from ..eval import stereo
+        from ..eval.output import write_results
 
         if not args.n_features or min(args.n_features) < 1:
             raise UserError("--n-features must be positive")
@@ -96,9 +102,20 @@ def run(args) -> int:
                                  max_pairs=args.max_pairs or None, seed=args.seed,
                                  ransac_iters=args.ransac_iters)
         table = args.table or str(Path(args.json).with_suffix(".md"))
-        res = stereo.main(args.scenes, args.features, tuple(args.n_features), json_out=args.json, table_out=table,
-                          out_dir=args.cache, conf=conf, weights_dir=args.weights_dir,
-                          superpoint_weights=args.superpoint_weights, plots_dir=args.plots, cluster=args.cluster)
+        res = stereo.evaluate_stereo(args.scenes, args.features, tuple(args.n_features),
+                                     out_dir=Path(args.cache or Path(args.json).parent), conf=conf,
+                                     weights_dir=args.weights_dir, superpoint_weights=args.superpoint_weights,
+                                     figures=bool(args.plots), log=lambda m: print(m, file=sys.stderr),
+                                     cluster=args.cluster)
+        shown = res.pop("figures", [])
+        write_results(res, stereo.format_table, args.json, table)
+        if shown:
+            from ..tools.plots import plot_stereo
+
+            for s in shown:
+                out = Path(args.plots) / f"stereo_{s.scene}_{'binary' if s.binary else 'float'}.png"
+                plot_stereo(out, s)
+                print(f"wrote {out}", file=sys.stderr)
         print(stereo.format_table(res), end="")
         return 0
     raise UserError("choose a benchmark: didymosnet eval patches ... | didymosnet eval stereo ...")

@@ -22,19 +22,21 @@ examples:
 (`didymosnet data` prints the folders of the bundled real frames.)"""
 
 
-from ._args import max_side, positive_int
+from ..defaults import MAX_SIDE, N_FEATURES
+from ._args import MASK_HELP, max_side, positive_int, resolve_mask
 
 
 def add_arguments(p):
     p.add_argument("inputs", nargs="+", metavar="IMAGE_DIR|IMAGES", help="folder, glob, .txt list, files, GIF")
     p.add_argument("--features", default="dog+didymosnet", help="feature name (default dog+didymosnet); "
                    "sift, orb, dog+hynet, dog+didymosnet, fast+didymosnet_pm, fast+didymosnet_pmp, superpoint")
-    p.add_argument("--n-features", type=positive_int, default=2000, help="max keypoints per image (default 2000)")
+    p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="max keypoints per image (default %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="features .h5 file")
     p.add_argument("--weights", type=Path, help="weights file for dog+MODEL / fast+MODEL (default: shipped)")
     p.add_argument("--superpoint-weights", type=Path, help="SuperPoint weights (superpoint_v1.pth)")
-    p.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (built-in TAGSAM arm mask)")
-    p.add_argument("--max-side", type=max_side, default=2048, help="downscale larger images to this side, px (default 2048)")
+    p.add_argument("--mask", help=MASK_HELP)
+    p.add_argument("--max-side", type=max_side, default=MAX_SIDE,
+                   help="downscale larger images to this side, px (default %(default)s)")
     p.add_argument("--overwrite", action="store_true",
                    help="re-extract images already in the file, or replace a file of another feature")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -45,7 +47,7 @@ def run(args) -> int:
 
     r = extract_features(args.inputs, args.out, args.features, args.n_features, args.weights,
                          args.superpoint_weights, args.overwrite, progress=not args.quiet,
-                         max_side=args.max_side, mask=args.mask)
+                         max_side=args.max_side, mask=resolve_mask(args.mask, args.inputs))
     if not args.quiet:
         kp = list(r.n_keypoints.values())
         mean = f", {sum(kp) / len(kp):.0f} keypoints/image" if kp else ""

@@ -16,18 +16,19 @@ example:
   d=$(didymosnet data tag)
   didymosnet match-images $d/tag_00.png $d/tag_05.png --features sift --mask tag --plot pair.png --json pair.json"""
 
-from ._args import positive_float, positive_int, ratio
+from ..defaults import N_FEATURES
+from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
 def add_arguments(p):
     p.add_argument("image0", type=Path)
     p.add_argument("image1", type=Path)
     p.add_argument("--features", default="sift", help="feature name (default sift)")
-    p.add_argument("--n-features", type=positive_int, default=2000)
+    p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="default %(default)s")
     p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=5.0, help="RANSAC threshold, px (default 5)")
-    p.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (TAGSAM arm)")
+    p.add_argument("--mask", help=MASK_HELP)
     p.add_argument("--plot", type=Path, metavar="PNG")
     p.add_argument("--json", type=Path, metavar="OUT")
 
@@ -42,7 +43,7 @@ def run(args) -> int:
         if out is not None:
             check_output(out, True)  # a folder or a file as parent: one line, before the work
     r = match_image_pair(args.image0, args.image1, args.features, args.n_features, args.weights, args.ratio,
-                         args.ransac_px, args.mask)
+                         args.ransac_px, resolve_mask(args.mask, [args.image0, args.image1]))
     res = {"feature": r.feature, "n_keypoints0": len(r.kp0), "n_keypoints1": len(r.kp1),
            "n_putative": r.pair.n_putative, "n_inliers": r.pair.n_inliers,
            "inlier_ratio": r.pair.n_inliers / r.pair.n_putative if r.pair.n_putative else 0.0,

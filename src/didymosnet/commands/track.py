@@ -19,34 +19,35 @@ example (the bundled TAG descent frames; an animated GIF or a video works too):
   didymosnet track "$(didymosnet data tag)" --features sift --out tag_tracks.h5 --plot tag_plots"""
 
 
-from ._args import positive_float, positive_int, ratio
+from ..defaults import N_FEATURES
+from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
 def add_arguments(p):
     p.add_argument("inputs", nargs="+", metavar="SEQUENCE_DIR|VIDEO|GIF")
     p.add_argument("--features", default="sift", help="feature name (default sift)")
-    p.add_argument("--n-features", type=positive_int, default=2000)
+    p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="default %(default)s")
     p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
     p.add_argument("--out", type=Path, required=True, help="tracks .h5 file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write DIR/tracks.png")
-    p.add_argument("--mask", help="mask image, 'tag' or 'none' (default: 'tag' for the bundled TAG data)")
+    p.add_argument("--mask", help=MASK_HELP)
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=5.0, help="RANSAC threshold, px (default 5)")
     p.add_argument("--quiet", action="store_true")
 
 
 def run(args) -> int:
-    from ..tools.extract import make_extractor
-    from ..tools.images import load_mask
-    from ..tools.tracking import default_mask_for, track_sequence, track_stats, write_tracks
+    from ..extractors import make_extractor
+    from ..features.masks import load_mask
+    from ..tools.tracking import track_sequence, track_stats, write_tracks
 
     from ..outputs import check_output
 
     check_output(args.out, args.overwrite)  # before the long part; written atomically at the end
     if args.plot:
         check_output(Path(args.plot) / "tracks.png", True)
-    mask = args.mask if args.mask is not None else default_mask_for(args.inputs)
+    mask = resolve_mask(args.mask, args.inputs)
     ext = make_extractor(args.features, args.n_features, args.weights)
     skipped = []
     tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet,

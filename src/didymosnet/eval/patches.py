@@ -21,7 +21,6 @@ missing and the gradients come from the resampled patch. Descriptors are L2-norm
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..outputs import file_sha16
 from ..metrics import fpr95
 from .output import write_results
 
@@ -70,7 +70,7 @@ class PatchModel:
 
     @property
     def weights_sha(self) -> str | None:
-        return None if self.weights is None else hashlib.sha256(self.weights.read_bytes()).hexdigest()[:16]
+        return None if self.weights is None else file_sha16(self.weights)
 
 
 def _body_from_meta(meta: dict) -> str | None:
@@ -113,19 +113,6 @@ def dataset_body(ds) -> str:
     return ds.path.name.split("_")[0]
 
 
-def _engine_describe(net, binary: bool):
-    """describe(patches) through the bit-packed engine (all cores): float (N, D) unit vectors, or
-    ±1 float (N, D) for binary descriptors (bit-identical to torch eval mode, tests/test_engine_*)."""
-    import os
-
-    from ..engine.export import to_engine
-
-    eng = to_engine(net, threads=os.cpu_count() or 1)
-    if not binary:
-        return eng.describe
-    return lambda p: np.unpackbits(eng.describe(p), axis=1).astype(np.float32) * 2.0 - 1.0
-
-
 def simhash(desc: np.ndarray, bits: int = SIMHASH_BITS, seed: int = 0) -> np.ndarray:
     """SimHash (Charikar 2002) of float descriptors (N, D): sign(desc · G) ∈ {−1, +1} (N, bits),
     G a (D, bits) standard Gaussian matrix drawn with ``seed``. No training: the baseline any
@@ -153,31 +140,26 @@ def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str 
         base = load_patch_model("didymosnet", weights, weights_dir, train_body, backend)
         return PatchModel("simhash", lambda p: simhash(np.asarray(base.describe(p), np.float32)), base.weights,
                           base.train_body, True, base.mflops)
-    import torch
+    import os
 
-    from ..complexity import count
-    from ..models import build_model, get_spec, load_weights
-    from ..models.zoo import WEIGHTS_DIR
-    from ..train.validation import describe
+    from ..extractors import load_describer
+    from ..extractors.describer import WEIGHTS_DIR
 
-    spec = get_spec(name)  # UserError listing the models
+    from ..models import get_spec
+
+    spec = get_spec(name)  # UserError listing the models on a bad name
     path = Path(weights) if weights else Path(weights_dir or WEIGHTS_DIR) / f"{name}.pt"
     if not path.is_file():
         raise UserError(f"no weights for {name!r}: {path} not found (pass --weights or --weights-dir)")
-    net = build_model(name)
-    meta = load_weights(net, path) or {}
-    net.eval()
-    mflops = float(count(build_model(name)).mflops)
-    has_binary = any(c.binary for c in (*spec.blocks, spec.head))
-    backend = backend or ("engine" if has_binary else "torch")
-    if backend not in ("engine", "torch"):
-        raise UserError(f"unknown backend {backend!r}; valid: engine, torch")
-    if backend == "engine" and has_binary:
-        fn = _engine_describe(net, bool(spec.binary_descriptor))
-    else:
+    if backend in (None, "engine") and not spec.has_binary_layers:
+        backend = "torch"  # the engine is for nets with binary layers
+    d = load_describer(name, path, backend, threads=os.cpu_count() or 1, cache=False)
+    if d.backend == "torch":
+        import torch
+
         torch.set_num_threads(max(1, torch.get_num_threads()))
-        fn = (lambda p: describe(net, p, device="cpu"))
-    return PatchModel(name, fn, path, train_body or _body_from_meta(meta), bool(spec.binary_descriptor), mflops)
+    return PatchModel(name, d.describe_pm1, path, train_body or _body_from_meta(d.meta), d.binary,
+                      _model_info(name).get("mflops"))
 
 
 def _model_info(name: str) -> dict:
@@ -195,7 +177,7 @@ def _model_info(name: str) -> dict:
 
 def eval_pairs(ds, n_pairs: int = 50_000, seed: int = 0, max_perspective: float | None = None):
     """The benchmark's pairs of one dataset → (i, j, label, limit °); see the module docstring."""
-    from ..train.validation import sample_eval_pairs
+    from ..metrics import sample_eval_pairs
 
     lim = float(max_perspective if max_perspective is not None else ds.config.get("max_perspective", 60.0))
     i, j, lab = sample_eval_pairs(ds.track, n_pairs, seed, ds.perspective, lim)
@@ -204,7 +186,7 @@ def eval_pairs(ds, n_pairs: int = 50_000, seed: int = 0, max_perspective: float 
 
 def pair_distances_of(ds, model: PatchModel, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Descriptor distances (len(i),) of patch pairs (i, j) of ``ds`` under ``model``."""
-    from ..train.validation import pair_distances
+    from ..metrics import pair_distances
 
     uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
     desc = np.asarray(model.describe(ds[uniq]), np.float32)

@@ -176,8 +176,9 @@ def _fits_precheck(path: Path, max_hdus: int = 64) -> None:
 def _read_fits(path: Path) -> np.ndarray:
     import warnings
 
-    from astropy.io import fits
+    from ..errors import optional_import
 
+    fits = optional_import("astropy.io.fits", f"reading the FITS file {path.name}")
     _fits_precheck(path)
     try:
         with warnings.catch_warnings():

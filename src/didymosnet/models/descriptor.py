@@ -58,6 +58,11 @@ class NetSpec:
     def dim(self) -> int:
         return self.head.cout
 
+    @property
+    def has_binary_layers(self) -> bool:
+        """Any binary conv (the deploy engine runs such nets bit-packed; the others stay in torch)."""
+        return any(c.binary for c in (*self.blocks, self.head))
+
 
 def out_size(size: int, spec: ConvSpec) -> int:
     return (size + 2 * spec.padding - spec.kernel) // spec.stride + 1

@@ -38,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..features.detect import Keypoints
+from ..scenes.views import View, visible
 
 REASONS = ("no_depth", "outside_image", "outside_mask", "occluded", "not_found",
            "not_bijective", "scale_mismatch", "orientation_mismatch", "kept")
@@ -57,17 +58,6 @@ class ImageKeypoints:
     X: np.ndarray
     valid: np.ndarray
     gsd: np.ndarray
-
-
-@dataclass
-class View:
-    """What the projection into an image needs: camera, pose (x_C = R x_B + t), range map, mask."""
-
-    cam: object
-    R: np.ndarray
-    t: np.ndarray
-    depth: np.ndarray
-    mask: np.ndarray
 
 
 def focal(cam) -> float:
@@ -90,35 +80,6 @@ def image_keypoints(kp: Keypoints, view: View) -> ImageKeypoints:
     X[~valid] = np.nan
     gsd = rng / focal(view.cam)
     return ImageKeypoints(kp, rng, X, valid, gsd)
-
-
-def _project_check(X: np.ndarray, view: View, occlusion_tol: float):
-    """Project body points into ``view``; return (uv (N,2), reason code (N,) int, -1 = visible)."""
-    from ..scenes.geometry import project, sample_depth
-
-    n = len(X)
-    code = np.full(n, -1, np.int64)
-    code[~np.all(np.isfinite(X), 1)] = 0
-    if n == 0:
-        return np.zeros((0, 2)), code
-    uv, z, dist = project(view.cam, view.R, view.t, np.nan_to_num(X))
-    H, W = view.mask.shape
-    inside = (z > 0) & np.all(np.isfinite(uv), 1)
-    inside &= (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
-    code[(code < 0) & ~inside] = 1
-    live = code < 0
-    c = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, W - 1)
-    r = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, H - 1)
-    rb = np.full(n, np.nan)
-    rb[live] = sample_depth(view.depth, uv[live])
-    in_mask = np.zeros(n, bool)
-    in_mask[live] = view.mask[r[live], c[live]] & np.isfinite(rb[live])
-    code[live & ~in_mask] = 2
-    live = code < 0
-    with np.errstate(invalid="ignore"):
-        occl = np.abs(rb - dist) > occlusion_tol * dist
-    code[live & occl] = 3
-    return uv, code
 
 
 def predicted_angle(a: ImageKeypoints, va: View, vb: View, uv_ab: np.ndarray,
@@ -219,7 +180,7 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
     empty = PairResult(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32), counts)
     if na == 0:
         return empty
-    uv_ab, code_ab = _project_check(a.X, vb, occlusion_tol)
+    uv_ab, code_ab = visible(a.X, vb, occlusion_tol)
     live = (reason < 0) & (code_ab >= 0)
     reason[live] = code_ab[live]
     cand = np.flatnonzero(reason < 0)
@@ -231,7 +192,7 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
     cand = np.flatnonzero(reason < 0)
     if len(cand):
         # reverse: every B keypoint projected into A, nearest A keypoint within max_px
-        uv_ba, code_ba = _project_check(b.X, va, occlusion_tol)
+        uv_ba, code_ba = visible(b.X, va, occlusion_tol)
         back = np.full(nb, -1, np.int64)
         ok_b = np.flatnonzero(b.valid & (code_ba < 0))
         if len(ok_b):

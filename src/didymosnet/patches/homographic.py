@@ -384,7 +384,7 @@ def make_homographic_patches(inputs, out, conf: dict | None = None, frames: str 
     import h5py
 
     from ..outputs import check_output
-    from ..tools.images import load_mask
+    from ..features.masks import load_mask
 
     t0 = time.monotonic()
     conf = resolve_conf(conf)

@@ -128,11 +128,11 @@ class PatchWriter:
 
 
 def _read_attrs(f, path) -> dict:
-    """All file attributes; text ones through :func:`didymosnet.tools.h5files.get_texts` (a damaged
+    """All file attributes; text ones through :func:`didymosnet.features.h5files.get_texts` (a damaged
     variable-length string makes libhdf5 loop for ever; it is read in a child with a timeout)."""
     import h5py
 
-    from ..tools.h5files import get_texts
+    from ..features.h5files import get_texts
 
     out, text = {}, []
     for k in f.attrs:

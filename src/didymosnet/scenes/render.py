@@ -59,8 +59,9 @@ class Renderer:
     """Ray caster for one shape model (+ optional relief); build once per process."""
 
     def __init__(self, shape: ShapeModel, detail: SurfaceDetail | None):
-        from trimesh.ray.ray_pyembree import RayMeshIntersector
+        from ..errors import optional_import
 
+        RayMeshIntersector = optional_import("trimesh.ray.ray_pyembree", "render").RayMeshIntersector
         self.shape = shape
         self.detail = detail
         self.isect = RayMeshIntersector(shape.trimesh)

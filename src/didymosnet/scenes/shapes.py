@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import UserError, optional_import
 
 BODIES = ("bennu", "eros", "itokawa", "67p", "phobos")
 #: rubble piles get boulders in the procedural surface detail
@@ -29,7 +29,7 @@ class ShapeModel:
 
     @cached_property
     def trimesh(self):
-        import trimesh
+        trimesh = optional_import("trimesh", "rendering a shape model")
 
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
@@ -79,7 +79,7 @@ def load_shape(body, unit: str | None = None) -> ShapeModel:
         raise UserError(f"unknown body {body!r}; valid names: {', '.join(BODIES)} (or a mesh file path)")
     if not p.is_file():
         raise UserError(f"{p}: mesh file not found")
-    import trimesh
+    trimesh = optional_import("trimesh", "loading a mesh file")
 
     try:
         m = trimesh.load(p, process=False, force="mesh")

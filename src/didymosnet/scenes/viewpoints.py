@@ -49,7 +49,9 @@ class View:
 def sample_views(shape, n: int, rng, fov_deg: float = 20.0, cone_deg: float = 35.0, gsd_spread: float = 4.0,
                  phase_deg=(0.0, 120.0), roll_deg: float = 25.0, intersector=None) -> list[View]:
     """``n`` views of ``shape`` (a ShapeModel); ``fov_deg`` is the narrower field of view."""
-    from trimesh.ray.ray_pyembree import RayMeshIntersector
+    from ..errors import optional_import
+
+    RayMeshIntersector = optional_import("trimesh.ray.ray_pyembree", "render").RayMeshIntersector
 
     isect = intersector or RayMeshIntersector(shape.trimesh)
     Rb = shape.radius

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from . import h5files
+from ..features import h5files
 
 
 def export_colmap(features, matches, database, intrinsics=None, overwrite=False) -> dict:
@@ -34,8 +34,9 @@ def export_colmap(features, matches, database, intrinsics=None, overwrite=False)
 
 
 def _export(features, matches, database: Path, intrinsics) -> dict:
-    import pycolmap
+    from ..errors import optional_import
 
+    pycolmap = optional_import("pycolmap", "to-colmap")
     feats = h5files.read_features(features)
     if not feats["feature"] or not feats["images"]:
         raise UserError(f"{features} holds no image features (not a file written by `didymosnet extract`)")

@@ -1,4 +1,4 @@
-"""``extract``: images → hloc-style features file (layout in :mod:`.h5files`)."""
+"""``extract``: images → hloc-style features file (layout in :mod:`didymosnet.features.h5files`)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,10 @@ import numpy as np
 
 from ..errors import UserError
 from ..outputs import partial_path
-from . import h5files
-from .images import MAX_SIDE, cap_size, collect_images, load_mask, to_original
+from ..extractors import N_FEATURES, make_extractor
+from ..features import h5files
+from ..features.masks import load_mask
+from .images import MAX_SIDE, cap_size, collect_images, to_original
 
 
 @dataclass
@@ -23,22 +25,6 @@ class ExtractResult:
     skipped: list[str] = field(default_factory=list)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (name, one-line reason)
     n_keypoints: dict = field(default_factory=dict)
-
-
-def make_extractor(feature: str, n_features: int, weights=None, superpoint_weights=None, allow_random=False):
-    """An extractor from CLI-level options (weights only for patch models, SuperPoint weights for superpoint)."""
-    from ..features.extractors import get_extractor
-
-    conf = {"n_features": int(n_features)}
-    if feature == "superpoint":
-        conf["weights"] = superpoint_weights
-    elif "+" in feature:
-        conf["weights"] = weights
-        if allow_random:
-            conf["allow_random"] = True
-    elif weights is not None:
-        raise UserError(f"--weights does not apply to {feature!r} (only to dog+MODEL / fast+MODEL)")
-    return get_extractor(feature, **conf)
 
 
 def extract_image(ext, img: np.ndarray, mask=None, max_side: int = MAX_SIDE) -> dict:
@@ -54,7 +40,7 @@ def extract_image(ext, img: np.ndarray, mask=None, max_side: int = MAX_SIDE) -> 
             "descriptors": f.descriptors, "image_size": (w, h)}
 
 
-def extract_features(inputs, out, feature="dog+didymosnet", n_features=2000, weights=None, superpoint_weights=None,
+def extract_features(inputs, out, feature="dog+didymosnet", n_features=N_FEATURES, weights=None, superpoint_weights=None,
                      overwrite=False, progress=True, max_side=MAX_SIDE, mask=None, allow_random=False,
                      log=None) -> ExtractResult:
     """Extract features of every input image into ``out`` (h5), resuming an existing file.
@@ -70,7 +56,7 @@ def extract_features(inputs, out, feature="dog+didymosnet", n_features=2000, wei
     out = Path(out)
     h5files.resolve_out(out, overwrite)
     items, root = collect_images(inputs)
-    ext = make_extractor(feature, n_features, weights, superpoint_weights, allow_random)
+    ext = make_extractor(feature, n_features, weights, superpoint_weights=superpoint_weights, allow_random=allow_random)
     version = ext.version
     res = ExtractResult(out)
     # Where to write: into `out` itself when it is absent or a features file of the same

@@ -10,9 +10,10 @@ def match_correct(kp0: np.ndarray, kp1: np.ndarray, matches: np.ndarray, view0, 
     """(M,) bool: match (i, j) is correct when keypoint i of image 0, back-projected through its
     range map and projected into image 1, is visible there (in front, inside the frame and mask,
     not occluded within ``occlusion_tol`` relative range) and lands within ``max_px`` pixels of
-    keypoint j. ``view0/1``: :class:`didymosnet.patches.correspond.View`; keypoints (N, 2) in
+    keypoint j. ``view0/1``: :class:`didymosnet.scenes.views.View`; keypoints (N, 2) in
     OpenCV pixels (top-left pixel centre (0, 0)), the convention of the scene geometry."""
-    from ..scenes.geometry import backproject, project, sample_depth
+    from ..scenes.geometry import backproject, sample_depth
+    from ..scenes.views import visible
 
     m = np.asarray(matches, np.int64).reshape(-1, 2)
     if len(m) == 0:
@@ -20,14 +21,7 @@ def match_correct(kp0: np.ndarray, kp1: np.ndarray, matches: np.ndarray, view0, 
     a = np.asarray(kp0, np.float64)[m[:, 0]]
     b = np.asarray(kp1, np.float64)[m[:, 1]]
     rng = sample_depth(view0.depth, a)
-    ok = np.isfinite(rng)
-    X = backproject(view0.cam, view0.R, view0.t, a, np.where(ok, rng, 1.0))
-    uv, z, dist = project(view1.cam, view1.R, view1.t, X)
-    H, W = view1.depth.shape[:2]
-    ok &= (z > 0) & np.all(np.isfinite(uv), 1)
-    ok &= (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
-    r1 = np.full(len(m), np.nan)
-    r1[ok] = sample_depth(view1.depth, uv[ok])
-    with np.errstate(invalid="ignore"):
-        ok &= np.abs(r1 - dist) <= occlusion_tol * dist
-    return ok & (np.linalg.norm(uv - b, axis=1) <= max_px)
+    X = backproject(view0.cam, view0.R, view0.t, a, np.where(np.isfinite(rng), rng, 1.0))
+    X[~np.isfinite(rng)] = np.nan
+    uv, code = visible(X, view1, occlusion_tol, use_mask=False)
+    return (code < 0) & (np.linalg.norm(uv - b, axis=1) <= max_px)

@@ -16,7 +16,7 @@ import numpy as np
 from ..errors import UserError
 from ..features.io import MAX_FRAMES, list_images, read_frames, read_gray
 
-MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detection (bounded memory)
+from ..defaults import MAX_SIDE  # px; larger images are downscaled (INTER_AREA) before detection
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".m4v")
 MULTI_FRAME = (".gif", ".tif", ".tiff")
 
@@ -144,30 +144,3 @@ def to_original(xy: np.ndarray, factor: float) -> np.ndarray:
     return ((xy + 0.5) * factor - 0.5).astype(np.float32)
 
 
-# OSIRIS-REx SamCam TAG sequence (400×400): the TAGSAM head and arm, lower left of the view.
-# Polygon (x, y) in pixels of a 400×400 frame, drawn with a ~10 px margin around the arm.
-TAG_ARM_POLYGON = np.array([(112, 140), (252, 138), (318, 196), (318, 312), (262, 372), (250, 400),
-                            (148, 400), (148, 262), (112, 232)], np.int32)
-
-
-def tag_mask(shape=(400, 400)) -> np.ndarray:
-    """Default mask of the bundled TAG sequence: 255 = use, 0 = TAGSAM arm (scaled to ``shape``)."""
-    import cv2
-
-    h, w = shape
-    m = np.full((h, w), 255, np.uint8)
-    poly = (TAG_ARM_POLYGON * np.array([w / 400.0, h / 400.0])).round().astype(np.int32)
-    cv2.fillPoly(m, [poly], 0)
-    return m
-
-
-def load_mask(spec: str | None, shape) -> np.ndarray | None:
-    """``None`` / "none" → no mask; "tag" → :func:`tag_mask`; else an image file (nonzero = use)."""
-    if spec is None or spec == "none":
-        return None
-    if spec == "tag":
-        return tag_mask(shape)
-    m = read_gray(spec)
-    if m.shape != tuple(shape):
-        raise UserError(f"mask {spec} is {m.shape[1]}×{m.shape[0]} px but the images are {shape[1]}×{shape[0]}")
-    return np.where(m > 0, 255, 0).astype(np.uint8)

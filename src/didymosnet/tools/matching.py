@@ -1,14 +1,7 @@
 """``match`` / ``match-images``: mutual nearest neighbours + OpenCV RANSAC verification.
 
-Geometric verification (all pixel coordinates in the OpenCV convention, original pixels):
-
-* ``fundamental``: ``cv2.findFundamentalMat(..., cv2.FM_RANSAC, ransac_px, 0.999)``; the
-  threshold is the point-to-epipolar-line distance in pixels. Needs >= 8 matches.
-* ``essential``: points normalised with the intrinsics K (fx, fy, cx, cy in pixels),
-  ``cv2.findEssentialMat`` on normalised coordinates with threshold ``ransac_px / mean(fx, fy)``.
-  Needs >= 5 matches.
-
-Fewer matches than needed → zero inliers (not an error).
+Geometric verification: :func:`didymosnet.features.geometry.verify` (all pixel coordinates in the
+OpenCV convention, original pixels). Fewer matches than needed → zero inliers (not an error).
 """
 
 from __future__ import annotations
@@ -23,10 +16,8 @@ import numpy as np
 
 from ..errors import UserError
 from ..outputs import partial_path
-from . import h5files
-
-RANSAC_PX = 5.0
-CONFIDENCE = 0.999
+from ..features.geometry import RANSAC_PX, verify
+from ..features import h5files
 
 
 def similarity(dist: np.ndarray, binary: bool, dim: int) -> np.ndarray:
@@ -34,38 +25,6 @@ def similarity(dist: np.ndarray, binary: bool, dim: int) -> np.ndarray:
     if binary:
         return (1.0 - dist / float(dim * 8)).astype(np.float32)
     return np.clip(1.0 - dist.astype(np.float32) ** 2 / 4.0, 0.0, 1.0)
-
-
-def verify(p0: np.ndarray, p1: np.ndarray, method: str = "fundamental", ransac_px: float = RANSAC_PX,
-           K0=None, K1=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
-    """RANSAC on putative correspondences p0, p1 (M, 2) px → (inlier mask (M,) bool, model 3×3 or None)."""
-    import cv2
-
-    m = len(p0)
-    none = np.zeros(m, bool), None
-    p0 = np.asarray(p0, np.float64).reshape(-1, 2)
-    p1 = np.asarray(p1, np.float64).reshape(-1, 2)
-    cv2.setRNGSeed(seed)
-    if method == "fundamental":
-        if m < 8:
-            return none
-        F, inl = cv2.findFundamentalMat(p0, p1, cv2.FM_RANSAC, ransac_px, CONFIDENCE)
-        if F is None or inl is None:
-            return none
-        return inl.ravel().astype(bool), F[:3]
-    if method == "essential":
-        if K0 is None or K1 is None:
-            raise UserError("--verify essential needs intrinsics: --camera COLMAP_DIR or --fx --fy --cx --cy")
-        if m < 5:
-            return none
-        n0 = cv2.undistortPoints(p0.reshape(-1, 1, 2), np.asarray(K0, float), None).reshape(-1, 2)
-        n1 = cv2.undistortPoints(p1.reshape(-1, 1, 2), np.asarray(K1, float), None).reshape(-1, 2)
-        f = 0.25 * (K0[0][0] + K0[1][1] + K1[0][0] + K1[1][1])
-        E, inl = cv2.findEssentialMat(n0, n1, np.eye(3), cv2.RANSAC, CONFIDENCE, ransac_px / f)
-        if E is None or inl is None:
-            return none
-        return inl.ravel().astype(bool), E[:3]
-    raise UserError(f"unknown --verify {method!r}; valid: fundamental, essential")
 
 
 @dataclass
@@ -135,8 +94,9 @@ def read_intrinsics(camera_dir=None, fx=None, fy=None, cx=None, cy=None):
     """→ function name → 3×3 K (pixels), or None. From a COLMAP model folder (per image, by name)
     or one pinhole K for all images (``fy`` defaults to ``fx``)."""
     if camera_dir is not None:
-        import pycolmap
+        from ..errors import optional_import
 
+        pycolmap = optional_import("pycolmap", "--camera (a COLMAP model)")
         try:
             rec = pycolmap.Reconstruction(str(camera_dir))
         except Exception as e:  # pycolmap raises plain RuntimeError/ValueError on a bad folder
@@ -177,7 +137,7 @@ class MatchResult:
 
 def match_features(features, out, pairs=None, sequential=None, exhaustive=False, ratio=None, verify_method=None,
                    ransac_px=RANSAC_PX, intrinsics=None, overwrite=False, progress=True, log=None) -> MatchResult:
-    """Match the image pairs of a features file into a matches file (layout in :mod:`.h5files`).
+    """Match the image pairs of a features file into a matches file (layout in :mod:`didymosnet.features.h5files`).
 
     A pair naming an image missing from the features file is reported through ``log`` and
     collected in ``result.failed``; the other pairs are still matched.
@@ -283,8 +243,9 @@ def match_image_pair(path0, path1, feature="sift", n_features=2000, weights=None
     import time
 
     from ..features.io import read_gray
-    from .extract import extract_image, make_extractor
-    from .images import load_mask
+    from ..extractors import make_extractor
+    from .extract import extract_image
+    from ..features.masks import load_mask
 
     ext = extractor or make_extractor(feature, n_features, weights, allow_random=allow_random)
     imgs = [read_gray(path0), read_gray(path1)]

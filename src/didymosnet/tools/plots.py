@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -64,8 +65,9 @@ def plot_matches(path, img0, img1, kp0, kp1, matches, correct=None, title="", le
     _save(plt, fig, path)
 
 
-def _save(plt, fig, path, suptitle: str = "") -> None:
-    """Optional figure title, tight layout, write ``path`` (folders created), close."""
+def _save(plt, fig, path, suptitle: str = "", colors: int | None = None) -> None:
+    """Optional figure title, tight layout, write ``path`` (folders created; ``colors``: a
+    palette PNG of that many colours), close."""
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout()
@@ -76,21 +78,43 @@ def _save(plt, fig, path, suptitle: str = "") -> None:
     try:
         with atomic_output(path, overwrite=True) as tmp:
             fig.savefig(tmp, format=fmt)
+            if colors and fmt == "png":
+                from PIL import Image
+
+                with Image.open(tmp) as im:
+                    q = im.convert("RGB").quantize(colors=colors)
+                q.save(tmp, format="PNG", optimize=True)
     except ValueError as e:  # matplotlib: unknown format
         raise UserError(f"cannot write plot {path}: {str(e).splitlines()[0]}") from None
     finally:
         plt.close(fig)
 
 
-def plot_match_grid(path, rows, suptitle=""):
-    """Several match panels stacked: rows = [(img0, img1, kp0, kp1, matches, correct, title), ...]."""
+@dataclass
+class MatchPanel:
+    """One panel of :func:`plot_match_grid`: two uint8 images, keypoints (N, 2) OpenCV pixels,
+    matches (M, 2) index pairs, ``correct`` (M,) bool (None: all yellow), a title."""
+
+    img0: np.ndarray
+    img1: np.ndarray
+    kp0: np.ndarray
+    kp1: np.ndarray
+    matches: np.ndarray
+    correct: np.ndarray | None = None
+    title: str = ""
+
+
+def plot_match_grid(path, panels: list[MatchPanel], suptitle="", colors: int | None = None):
+    """Several match panels stacked → ``path`` (PNG); ``colors``: re-save with an adaptive palette
+    of that many colours (gray images and a few line colours lose nothing visible)."""
     plt = _plt()
-    img0, img1 = rows[0][0], rows[0][1]
+    img0, img1 = panels[0].img0, panels[0].img1
     aspect = max(img0.shape[0], img1.shape[0]) / (img0.shape[1] + img1.shape[1])
-    fig, axes = plt.subplots(len(rows), 1, figsize=(10, len(rows) * (10 * aspect + 0.4) + 0.5), dpi=100, squeeze=False)
-    for ax, r in zip(axes[:, 0], rows):
-        draw_matches(ax, *r)
-    _save(plt, fig, path, suptitle)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, len(panels) * (10 * aspect + 0.4) + 0.5), dpi=100,
+                             squeeze=False)
+    for ax, p in zip(axes[:, 0], panels):
+        draw_matches(ax, p.img0, p.img1, p.kp0, p.kp1, p.matches, p.correct, p.title)
+    _save(plt, fig, path, suptitle, colors)
 
 
 def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=None, title="", max_tracks=250):
@@ -138,3 +162,17 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
     ax.set_title(f"{len(long)} tracks ≥ 2 frames: mean {long.mean() if len(long) else 0:.1f}, "
                  f"max {long.max() if len(long) else 0}", fontsize=9)
     _save(plt, fig, path, title)
+
+
+def plot_stereo(path, shown) -> Path:
+    """Figures 3–4 of the paper: one :class:`didymosnet.eval.stereo.ShownPair`, a row per feature,
+    green = correct by ground truth, red = wrong → ``path`` (palette PNG)."""
+    from ..scenes.views import SceneData
+
+    sd = SceneData(shown.scene_dir)
+    ia, ib = (sd.scene.load_image(i) for i in shown.ids)
+    panels = [MatchPanel(ia, ib, r.kp_a, r.kp_b, r.matches, r.correct,
+                         f"{r.feature}: {int(np.sum(r.correct))} correct / {len(r.matches)} matches, "
+                         f"pose err {r.pose_error:.1f}°") for r in shown.rows]
+    plot_match_grid(path, panels, f"{shown.scene}: {shown.names[0]} ↔ {shown.names[1]}", colors=64)
+    return Path(path)

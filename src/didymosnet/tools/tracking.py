@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import UserError
-from .images import collect_images, load_mask
+from ..features.masks import load_mask
+from .images import collect_images
 from .matching import RANSAC_PX, match_pair
 
 
@@ -74,14 +74,6 @@ def track_stats(tr: Tracks) -> dict:
             "n_tracks_ge5": int((long >= 5).sum()),
             "mean_keypoints": float(np.mean([len(k) for k in tr.keypoints])) if tr.keypoints else 0.0,
             "mean_inliers": float(np.mean(tr.n_inliers[1:])) if len(tr.n_inliers) > 1 else 0.0}
-
-
-def default_mask_for(inputs) -> str | None:
-    """The built-in TAG arm mask for the bundled TAG data (tag_*.png folder or ocams_tag.gif), else None."""
-    s = [str(x) for x in ([inputs] if isinstance(inputs, (str, Path)) else inputs)]
-    if any("ocams_tag" in x or "orex_tag" in x for x in s):
-        return "tag"
-    return None
 
 
 def track_sequence(inputs, extractor, mask=None, ratio=None, ransac_px=RANSAC_PX, progress=True,
@@ -165,7 +157,7 @@ def write_tracks(tr: Tracks, out, overwrite: bool = False) -> None:
 
     from ..outputs import atomic_output
 
-    from .h5files import set_text
+    from ..features.h5files import set_text
 
     with atomic_output(out, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
         set_text(f.attrs, "feature", tr.feature)
@@ -188,7 +180,7 @@ def write_tracks(tr: Tracks, out, overwrite: bool = False) -> None:
 
 
 def read_tracks(path) -> Tracks:
-    from . import h5files
+    from ..features import h5files
 
     with h5files.open_h5(path) as f:
         names = [h5files._text(x) for x in f["frame_names"][()]]

@@ -34,7 +34,8 @@ from ..patches import PairSampler, PatchDataset
 from ..patches.storage import ConcatPatches
 from .config import resolve_config
 from .losses import distillation_loss, total_loss
-from .validation import describe, sample_eval_pairs, validate
+from ..metrics import sample_eval_pairs
+from .validation import describe, validate
 
 CHECKPOINT = "checkpoint.pt"
 METRIC_KEYS = ["epoch", "step", "lr", "loss", "triplet", "sos", "l2", "distill", "val_loss", "val_fpr95",
@@ -171,7 +172,7 @@ class Trainer:
         teacher = load_model(dc["teacher"], weights=resolve_weights_path(dc["weights"]))
         if teacher.binary_descriptor:
             raise UserError(f"distill.teacher must be a float-descriptor model, not {dc['teacher']!r}")
-        if any(c.binary for c in (*teacher.spec.blocks, teacher.spec.head)):
+        if teacher.spec.has_binary_layers:
             from ..engine.export import to_engine
 
             eng = to_engine(teacher, threads=max(1, torch.get_num_threads()))

@@ -1,54 +1,14 @@
-"""Patch-matching validation: FPR95 on fixed positive/negative pairs of a patch dataset."""
+"""Patch-matching validation: FPR95 on fixed positive/negative pairs of a patch dataset.
+
+The protocol (pairs, distances, FPR95) lives in :mod:`didymosnet.metrics`, shared with ``eval``."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
 
-from ..metrics import fpr95
+from ..metrics import fpr95, pair_distances
 from ..models import prepare_patches
-
-
-def sample_eval_pairs(track: np.ndarray, n_pairs: int, seed: int = 0, perspective_fn=None,
-                      max_perspective: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``n_pairs`` matching and ``n_pairs`` non-matching patch index pairs, fixed by ``seed``.
-
-    Positives: two distinct patches of one track (within ``max_perspective`` if
-    given); negatives: two patches of different tracks. Returns (i, j, label)
-    arrays of length ≤ 2·n_pairs (fewer positives if the data has fewer).
-    """
-    rng = np.random.default_rng(seed)
-    track = np.asarray(track)
-    order = np.argsort(track, kind="stable")
-    t = track[order]
-    starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]]) if len(t) else np.zeros(0, np.int64)
-    sizes = np.diff(np.r_[starts, len(t)])
-    multi = np.flatnonzero(sizes >= 2)
-    if len(multi) == 0:
-        raise ValueError("no track has two patches: cannot form positive pairs")
-    pi, pj = [], []
-    for _ in range(8):  # redraw those rejected by the perspective limit
-        need = n_pairs - sum(len(x) for x in pi)
-        if need <= 0:
-            break
-        k = rng.choice(multi, size=need)
-        a = rng.integers(0, sizes[k])
-        b = (a + rng.integers(1, sizes[k])) % sizes[k]
-        i, j = order[starts[k] + a], order[starts[k] + b]
-        if perspective_fn is not None and max_perspective is not None:
-            ok = perspective_fn(i, j) <= max_perspective
-            i, j = i[ok], j[ok]
-        pi.append(i)
-        pj.append(j)
-    pi, pj = np.concatenate(pi)[:n_pairs], np.concatenate(pj)[:n_pairs]
-    ni = rng.integers(0, len(track), size=2 * n_pairs)
-    nj = rng.integers(0, len(track), size=2 * n_pairs)
-    keep = track[ni] != track[nj]
-    ni, nj = ni[keep][:n_pairs], nj[keep][:n_pairs]
-    i = np.concatenate([pi, ni])
-    j = np.concatenate([pj, nj])
-    lab = np.concatenate([np.ones(len(pi), np.int8), np.zeros(len(ni), np.int8)])
-    return i, j, lab
 
 
 @torch.no_grad()
@@ -65,11 +25,6 @@ def describe(model, patches: np.ndarray, batch: int = 2048, device=None) -> np.n
     if not out:
         return np.zeros((0, model.dim), np.float32)
     return np.concatenate(out)
-
-
-def pair_distances(desc: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """‖desc_i − desc_j‖ (for {−1, +1} descriptors this is monotonic in Hamming)."""
-    return np.linalg.norm(desc[i] - desc[j], axis=1)
 
 
 # A run is "collapsed" when fewer than this share of its validation descriptors are distinct.

@@ -88,10 +88,7 @@ class _Row:
     """One table row: callables for each stage, prepared once (models built, engines loaded)."""
 
     def __init__(self, name, detector, describer, model, threads, tmp):
-        import torch
-
         from ..complexity import count
-        from ..models import build_model, pack_binary, prepare_patches
 
         self.name, self.detector, self.describer, self.model_name = name, detector, describer, model
         self.size_kb = None
@@ -99,7 +96,7 @@ class _Row:
         if describer in ("sift", "orb"):
             pass
         elif describer == "xfeat":
-            from ..features.extractors import XFeatExtractor
+            from ..extractors import XFeatExtractor
 
             self.net = XFeatExtractor(n_features=1000, threads=threads)  # n is set per call
             self.size_kb = sum(p.numel() for p in self.net.net.parameters()) * 4 / 1024
@@ -109,26 +106,20 @@ class _Row:
             self.net = SuperPoint().eval()
             self.size_kb = sum(p.numel() for p in self.net.parameters()) * 4 / 1024
         else:
-            net = build_model(model).eval()
-            self.size_kb = count(net).size_kb
-            if describer == "torch":
-                self.net = net
+            from ..extractors import load_describer
 
-                def describe(patches):
-                    with torch.inference_mode():
-                        d = net(prepare_patches(patches))
-                    return pack_binary(d) if net.binary_descriptor else d.numpy()
-                self._describe = describe
-            else:
-                from .export import export_model
-                from .runtime import Engine
+            d = load_describer(model, backend=describer, threads=threads, allow_random=True, cache=False)
+            net = d.net
+            self.size_kb = count(net).size_kb
+            self.net = net
+            if describer == "engine":
+                from ..engine.export import export_model
 
                 path = Path(tmp) / f"{model}.dnet"
                 export_model(net, path)
                 self.file_kb = path.stat().st_size / 1024
-                eng = Engine.load(path, threads=threads)
-                eng.warmup()
-                self._describe = eng.describe
+                d.engine.warmup()
+            self._describe = d.describe
 
     def detect(self, img, n):
         from ..features.detect import detect_fast, detect_sift
@@ -210,7 +201,7 @@ def run_benchmark(threads: int = 1, repeats: int = 5, ns=NS, image=None, rows=No
     import cv2
     import torch
 
-    from .runtime import threads as runtime_threads
+    from ..engine.runtime import threads as runtime_threads
 
     if repeats < 1:
         raise ValueError("repeats must be >= 1")
@@ -329,7 +320,7 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
     (with the binary MAC rate). The batched float tail is not included."""
     from numba import njit
 
-    from . import _kernels as K
+    from ..engine import _kernels as K
 
     @njit(error_model="numpy")
     def rep_first(r, img, f0, w0, fb0, a0, npad0, xpad, z, lev, words):

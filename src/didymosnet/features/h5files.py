@@ -12,6 +12,8 @@ one group per image keyed by its name (path relative to the image root)::
     <name>/scores       (N,) float32    detector response
     <name>/scales       (N,) float32    detector scale in original pixels
     <name>/image_size   (2,) int64      (width, height) of the original image
+    <name>/angles       (N,) float32    optional: keypoint orientation, radians (features.detect)
+    <name>/octaves      (N,) int64      optional: detector octave
 
 Descriptors are stored (D, N), as hloc does (file attribute ``descriptor_layout = "D,N"``), so
 hloc's matchers read our files directly; :func:`read_image_features` returns them (N, D) like
@@ -228,17 +230,24 @@ def check_header(f, path, feature: str, version: str, what="features") -> None:
                         "use another --out or --overwrite")
 
 
-def write_features(f, name: str, kp_xy, scales, scores, descriptors, image_size) -> None:
-    """Write one image group completely (see module docstring for shapes)."""
+def write_features(f, name: str, kp_xy, scales, scores, descriptors, image_size, angles=None,
+                   octaves=None, attrs: dict | None = None) -> None:
+    """Write one image group completely (see module docstring for shapes); ``angles`` (N,)
+    radians and ``octaves`` (N,) are optional extra datasets (the stereo benchmark's cache)."""
     if get_text(f, "descriptor_layout", f.filename, "") != DESCRIPTOR_LAYOUT:
         raise UserError(f"{f.filename}: write_header first (descriptor layout)")
-    _commit_group(f, name, {
+    data = {
         "keypoints": np.asarray(kp_xy, np.float32).reshape(-1, 2),
         "descriptors": np.ascontiguousarray(np.asarray(descriptors).T),
         "scales": np.asarray(scales, np.float32),
         "scores": np.asarray(scores, np.float32),
         "image_size": np.asarray(image_size, np.int64),
-    })
+    }
+    if angles is not None:
+        data["angles"] = np.asarray(angles, np.float32)
+    if octaves is not None:
+        data["octaves"] = np.asarray(octaves, np.int64)
+    _commit_group(f, name, data, attrs)
 
 
 FEATURE_KEYS = ("keypoints", "descriptors", "scales", "scores", "image_size")
@@ -292,8 +301,10 @@ def read_image_features(f, name: str, path, keys=FEATURE_KEYS) -> dict:
                                   "fu")
             if a.dtype.kind == "u" and a.dtype != np.uint8:
                 raise UserError(f"{where}/descriptors: binary descriptors must be uint8, got {a.dtype}")
-        elif k in ("scales", "scores"):
+        elif k in ("scales", "scores", "angles"):
             a = _read_checked(g, k, where, lambda s: len(s) == 1 and s[0] <= MAX_KEYPOINTS, "f")
+        elif k == "octaves":
+            a = _read_checked(g, k, where, lambda s: len(s) == 1 and s[0] <= MAX_KEYPOINTS, "iu")
         elif k == "image_size":
             a = _read_checked(g, k, where, lambda s: s == (2,), "iu")
             if (a <= 0).any():

@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from didymosnet.engine.bench import format_markdown, ratios, run_benchmark  # noqa: E402
+from didymosnet.eval.runtime import format_markdown, ratios, run_benchmark  # noqa: E402
 
 
 def test_benchmark_structure(tmp_path):

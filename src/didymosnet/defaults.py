@@ -1,0 +1,10 @@
+"""Defaults shared by the library and the CLI (no imports: the CLI reads them at start-up).
+
+The library functions take these as their defaults and the commands derive theirs from them
+(dataclass options such as :class:`didymosnet.eval.conf.StereoConf` likewise), so the two
+cannot drift apart.
+"""
+
+N_FEATURES = 2000  # keypoints per image: every extractor, extract, match-images, track
+MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detection (bounded memory)
+DEMO_N_FEATURES = 1000  # keypoints per image of `didymosnet demo` (its documented protocol)
