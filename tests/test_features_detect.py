@@ -77,3 +77,29 @@ def test_to_cv_repacks_sift_octave_for_compute():
     assert [k.octave for k in ours] == [k.octave for k in cvk]
     _, d2 = sift.compute(img, ours)
     assert d2.shape == d.shape and np.array_equal(d2, d)
+
+
+def test_dog_from_octave_0_in_input_pixels():
+    """first_octave=0 (the dog0 detector): blobs are found at their centres in the input's pixels,
+    at the scale the full DoG gives them, and it finds no keypoint finer than octave 0."""
+    h, w = 240, 321  # odd width: the halving is not exact
+    yy, xx = np.mgrid[0:h, 0:w]
+    centres = [(60.0, 50.0), (200.0, 70.0), (120.0, 160.0), (260.0, 180.0)]
+    img = np.zeros((h, w), np.float64)
+    for cx, cy in centres:
+        img += np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * 6.0 ** 2))
+    img = (255 * img / img.max()).astype(np.uint8)
+    k0 = detect_sift(img, 0, first_octave=0, contrastThreshold=0.01)
+    k1 = detect_sift(img, 0, contrastThreshold=0.01)
+    assert len(k0) >= len(centres)
+    d, j = cKDTree(k0.xy).query(np.array(centres))
+    assert np.all(d < 1.0), d
+    d1, j1 = cKDTree(k1.xy).query(np.array(centres))
+    assert np.allclose(k0.scale[j], k1.scale[j1], rtol=0.15)
+    assert np.array_equal(k0.octave[j], k1.octave[j1])
+    tex = _texture(256)
+    t0, t1 = detect_sift(tex, 0, first_octave=0), detect_sift(tex, 0)
+    assert t0.octave.min() >= 0 and (t1.octave == -1).mean() > 0.3  # the 2× octave is gone
+    assert t0.scale.min() > 0.9 * t1.scale[t1.octave >= 0].min()
+    with pytest.raises(ValueError):
+        detect_sift(img, 10, first_octave=1)

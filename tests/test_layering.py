@@ -110,3 +110,12 @@ def test_light_imports_do_not_pull_torch(mod):
     code = f"import sys, {mod}; print('torch' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.stdout.strip() == "False", r.stderr[-2000:]
+
+
+def test_public_api():
+    import didymosnet
+
+    assert set(didymosnet.__all__) <= set(dir(didymosnet))
+    for name in didymosnet.__all__:
+        assert getattr(didymosnet, name) is not None
+    assert "fast+didymosnet_pm" in didymosnet.list_features()

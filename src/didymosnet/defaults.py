@@ -8,3 +8,4 @@ cannot drift apart.
 N_FEATURES = 2000  # keypoints per image: every extractor, extract, match-images, track
 MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detection (bounded memory)
 DEMO_N_FEATURES = 1000  # keypoints per image of `didymosnet demo` (its documented protocol)
+RANSAC_PX = 5.0  # px: the RANSAC threshold of match, match-images and track (features.geometry.verify)

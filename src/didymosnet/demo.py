@@ -6,7 +6,7 @@ RANSAC (5 px). The table averages over images (keypoints, ms) and frame pairs (p
 inliers). The frames have no ground-truth poses, so match lines are coloured by RANSAC
 inlier status, not by correctness. The tracking figure shows the feature with the most
 inliers per pair (named in its title). DidymosNet rows need the shipped weights
-(``src/didymosnet/weights/<model>.pt``) or ``weights=``; without them the row is skipped
+(``didymosnet/weights/<model>.pt`` in the installed package) or ``weights=``; without them the row is skipped
 with a message (``random_weights=True`` runs untrained nets, labelled as such, to test the
 pipeline only).
 """
@@ -51,7 +51,7 @@ def _candidates(weights=None, random_weights=False):
             todo.append((feat, f"{label}, UNTRAINED random weights", {"allow_random": True}))
         else:
             notes.append(f"{feat}: skipped, no shipped weights ({pretrained_path(model).name} not in "
-                         f"src/didymosnet/weights/)" + ("; pass --weights FILE" if model == "didymosnet" else ""))
+                         f"the package's weights folder)" + ("; pass --weights FILE" if model == "didymosnet" else ""))
     return todo, notes
 
 

@@ -22,6 +22,7 @@ EPILOG = """example:
 """
 
 
+from ..defaults import N_FEATURES
 from ._args import angle_deg, positive_float, positive_int
 
 
@@ -31,7 +32,7 @@ def add_arguments(p):
     p.add_argument("--out", required=True, metavar="FILE.h5", help="output patch file")
     p.add_argument("--detector", choices=("sift", "fast"), default="sift",
                    help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)")
-    p.add_argument("--n-features", type=positive_int, default=2000, help="keypoints per image (default 2000)")
+    p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="keypoints per image (default %(default)s)")
     p.add_argument("--contrast-threshold", type=positive_float, default=0.04,
                    help="SIFT DoG contrast threshold (default 0.04, Lowe/OpenCV)")
     p.add_argument("--max-perspective", type=angle_deg, default=60.0,

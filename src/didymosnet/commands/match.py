@@ -21,6 +21,7 @@ examples:
   didymosnet match feats.h5 --exhaustive --verify essential --fx 1500 --cx 512 --cy 512 --out m.h5"""
 
 
+from ..defaults import RANSAC_PX
 from ._args import positive_float, positive_int, ratio
 
 
@@ -33,7 +34,7 @@ def add_arguments(p):
     p.add_argument("--out", type=Path, required=True, help="matches .h5 file")
     p.add_argument("--ratio", type=ratio, help="Lowe ratio test threshold in (0, 1] (default: none)")
     p.add_argument("--verify", choices=("fundamental", "essential"), help="RANSAC model (default: no verification)")
-    p.add_argument("--ransac-px", type=positive_float, default=5.0, help="RANSAC threshold in pixels (default 5)")
+    p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold in pixels (default %(default)s)")
     p.add_argument("--camera", type=Path, metavar="COLMAP_DIR", help="COLMAP model with intrinsics (per image)")
     for k in ("fx", "fy", "cx", "cy"):
         p.add_argument(f"--{k}", type=float, help="pinhole intrinsics in pixels (fy defaults to fx)")

@@ -16,7 +16,7 @@ example:
   d=$(didymosnet data tag)
   didymosnet match-images $d/tag_00.png $d/tag_05.png --features sift --mask tag --plot pair.png --json pair.json"""
 
-from ..defaults import N_FEATURES
+from ..defaults import N_FEATURES, RANSAC_PX
 from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
@@ -27,7 +27,7 @@ def add_arguments(p):
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="default %(default)s")
     p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
-    p.add_argument("--ransac-px", type=positive_float, default=5.0, help="RANSAC threshold, px (default 5)")
+    p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")
     p.add_argument("--mask", help=MASK_HELP)
     p.add_argument("--plot", type=Path, metavar="PNG")
     p.add_argument("--json", type=Path, metavar="OUT")

@@ -19,7 +19,7 @@ example (the bundled TAG descent frames; an animated GIF or a video works too):
   didymosnet track "$(didymosnet data tag)" --features sift --out tag_tracks.h5 --plot tag_plots"""
 
 
-from ..defaults import N_FEATURES
+from ..defaults import N_FEATURES, RANSAC_PX
 from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
@@ -33,7 +33,7 @@ def add_arguments(p):
     p.add_argument("--plot", type=Path, metavar="DIR", help="write DIR/tracks.png")
     p.add_argument("--mask", help=MASK_HELP)
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
-    p.add_argument("--ransac-px", type=positive_float, default=5.0, help="RANSAC threshold, px (default 5)")
+    p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")
     p.add_argument("--quiet", action="store_true")
 
 

@@ -45,6 +45,7 @@ ROWS = (
     ("dog+hynet", "sift", "torch", "hynet"),
     ("dog+didymosnet", "sift", "engine", "didymosnet"),
     ("dog+didymosnet (torch)", "sift", "torch", "didymosnet"),
+    ("dog0+didymosnet", "dog0", "engine", "didymosnet"),
     ("fast+didymosnet_pm", "fast", "engine", "didymosnet_pm"),
     ("fast+didymosnet_pm (torch)", "fast", "torch", "didymosnet_pm"),
     ("fast+didymosnet_pmp", "fast", "engine", "didymosnet_pmp"),
@@ -124,7 +125,10 @@ class _Row:
     def detect(self, img, n):
         from ..features.detect import detect_fast, detect_sift
 
-        kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n)
+        if self.detector == "dog0":  # DoG from octave 0 (extractors.patchnet.DETECTORS)
+            kp = detect_sift(img, n, first_octave=0)
+        else:
+            kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n)
         return kp.select(np.arange(min(n, len(kp))))
 
     def run(self, img, n, dense=None):

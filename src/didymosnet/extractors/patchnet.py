@@ -10,7 +10,9 @@ from ..features.detect import detect_fast, detect_sift
 from .base import N_FEATURES, Extractor, Features, limit
 from .describer import load_describer
 
-DETECTORS = {"dog": "sift", "fast": "fast"}  # name prefix → features.detect detector
+#: name prefix → (features.detect detector, its options). ``dog0``: DoG from the image's own
+#: resolution (no 2× upsampled octave; about 4× faster detection, other keypoints: docs/engine.md).
+DETECTORS = {"dog": ("sift", {}), "dog0": ("sift", {"first_octave": 0}), "fast": ("fast", {})}
 
 
 class PatchNet(Extractor):
@@ -30,8 +32,8 @@ class PatchNet(Extractor):
         super().__init__(name, **conf)
         det, _, model = name.partition("+")
         if det not in DETECTORS:
-            raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL or fast+MODEL")
-        self.detector = DETECTORS[det]
+            raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL, dog0+MODEL or fast+MODEL")
+        self.detector, self._det_kw = DETECTORS[det]
         self.model_name = model
         c = self.conf
         self.describer = load_describer(model, c["weights"], c["backend"], c["threads"], c["allow_random"],
@@ -49,7 +51,7 @@ class PatchNet(Extractor):
 
     def extract(self, img, mask=None):
         n = self.conf["n_features"]
-        kp = detect_sift(img, n, mask) if self.detector == "sift" else detect_fast(img, n, mask)
+        kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n, mask, **self._det_kw)
         kp = limit(kp, n)
         if len(kp) == 0:
             return self.empty()

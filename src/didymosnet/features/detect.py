@@ -126,7 +126,7 @@ def _check(img: np.ndarray) -> np.ndarray:
 
 
 def detect_sift(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None = None,
-                **sift_params) -> Keypoints:
+                first_octave: int = -1, **sift_params) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
 
     ``n_features`` keeps the strongest responses (0 = all). As in OpenCV, a location with
@@ -136,6 +136,11 @@ def detect_sift(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None
     ``enable_precise_upscale=True``: with OpenCV's default (False) the upsampled first
     octave shifts every keypoint by +0.25 px in x and y (measured: a 90° image rotation
     moved keypoints by 0.5 px instead of 0). Output sorted by score (descending).
+
+    ``first_octave``: −1 (OpenCV, the paper) builds the pyramid from the image upsampled 2×;
+    0 starts at the image's own resolution (the scales of octaves ≥ 0 only, about 4× less
+    work: OpenCV has no such option, so the image is halved (INTER_AREA), OpenCV upsamples it
+    back, and keypoints, scales and octaves are mapped to the input's pixels).
     """
     import cv2
 
@@ -143,8 +148,20 @@ def detect_sift(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None
     sift_params.setdefault("enable_precise_upscale", True)
     sift = cv2.SIFT_create(nfeatures=int(n_features), **sift_params)
     m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
-    kps = sift.detect(img, m)
-    return _sorted(Keypoints.from_cv(kps, "sift"))
+    if first_octave == -1:
+        return _sorted(Keypoints.from_cv(sift.detect(img, m), "sift"))
+    if first_octave != 0:
+        raise ValueError(f"first_octave must be -1 or 0, got {first_octave}")
+    h, w = img.shape
+    hh, wh = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
+    small = cv2.resize(img, (wh, hh), interpolation=cv2.INTER_AREA)
+    ms = None if m is None else cv2.resize(m, (wh, hh), interpolation=cv2.INTER_NEAREST)
+    kp = Keypoints.from_cv(sift.detect(small, ms), "sift")
+    if len(kp):
+        f = np.array([w / wh, h / hh], np.float32)
+        kp = Keypoints(((kp.xy + 0.5) * f - 0.5).astype(np.float32), (kp.scale * f.mean()).astype(np.float32),
+                       kp.angle, kp.score, kp.octave + 1, "sift")
+    return _sorted(kp)
 
 
 def detect_fast(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None = None,

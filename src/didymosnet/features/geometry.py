@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..defaults import RANSAC_PX  # verify(): threshold of the user tools, px
 from ..errors import UserError
 
-RANSAC_PX = 5.0  # verify(): threshold of the user tools, px
 CONFIDENCE = 0.999  # verify(): RANSAC confidence
 FAIL_DEG = 180.0  # pose error of a failed estimate
 MIN_POSE_MATCHES = 5

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import UserError
 from .correspond import REASONS, View, image_keypoints, match_pair
+from ..defaults import N_FEATURES
 from .pairs import select_pairs
 from .storage import FORMAT, FORMAT_VERSION, PatchWriter
 from .tracks import build_tracks, scale_check_tracks
@@ -35,7 +36,7 @@ VERSION = 1
 
 default_conf = {
     "detector": "sift",        # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
-    "n_features": 2000,        # keypoints per image
+    "n_features": N_FEATURES,  # keypoints per image (didymosnet.defaults)
     "contrast_threshold": 0.04,  # SIFT DoG contrast threshold (OpenCV/Lowe default 0.04)
     "max_perspective": 60.0,   # degrees, pairs above are not matched
     "min_perspective": 0.0,
