@@ -32,13 +32,13 @@ def _chance_precision(scene, out, n_pairs):
     pairs = es.sample_pairs(sd, es.StereoConf())[:n_pairs]
     rng = np.random.default_rng(0)
     vals = []
-    from didymosnet.patches.correspond import image_keypoints, match_pair
+    from didymosnet.patches.correspond import image_keypoints, correspond_pair
 
     with h5py.File(out / "cache" / sd.key / "sift-n500.h5", "r") as f:
         for a, b, _, _ in pairs:
-            kpa, _ = es.read_features(f, sd.name(a))
-            kpb, _ = es.read_features(f, sd.name(b))
-            gt = match_pair(image_keypoints(kpa, sd.view(a)), image_keypoints(kpb, sd.view(b)), sd.view(a),
+            kpa, _ = es.read_cached_features(f, sd.name(a))
+            kpb, _ = es.read_cached_features(f, sd.name(b))
+            gt = correspond_pair(image_keypoints(kpa, sd.view(a)), image_keypoints(kpb, sd.view(b)), sd.view(a),
                             sd.view(b), scale_tol=np.inf)
             k = min(len(kpa), len(kpb))
             m = np.stack([rng.permutation(len(kpa))[:k], rng.permutation(len(kpb))[:k]], 1)

@@ -203,7 +203,7 @@ def test_interrupt_and_resume(scenes, tmp_path, monkeypatch, built):
     out = tmp_path / "r.h5"
     partial = tmp_path / "r.h5.partial"
     calls = {"n": 0}
-    real = build_mod.match_pair
+    real = build_mod.correspond_pair
 
     def flaky(*a, **k):
         calls["n"] += 1
@@ -211,7 +211,7 @@ def test_interrupt_and_resume(scenes, tmp_path, monkeypatch, built):
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(build_mod, "match_pair", flaky)
+    monkeypatch.setattr(build_mod, "correspond_pair", flaky)
     with pytest.raises(KeyboardInterrupt):
         make_patches(scenes, out, {"n_features": 400}, workers=1, progress=False, log=lambda *a: None)
     assert partial.exists() and not out.exists()
@@ -223,7 +223,7 @@ def test_interrupt_and_resume(scenes, tmp_path, monkeypatch, built):
         make_patches(scenes, out, {"n_features": 300}, resume=True, workers=1, progress=False,
                      log=lambda *a: None)
     calls["n"] = 0
-    monkeypatch.setattr(build_mod, "match_pair", lambda *a, **k: (calls.__setitem__("n", calls["n"] + 1),
+    monkeypatch.setattr(build_mod, "correspond_pair", lambda *a, **k: (calls.__setitem__("n", calls["n"] + 1),
                                                                    real(*a, **k))[1])
     make_patches(scenes, out, {"n_features": 400}, resume=True, workers=1, progress=False,
                  log=lambda *a: None)
@@ -251,7 +251,7 @@ def test_orientation_check(scenes):
     A's orientation carried into B by the ground truth are rejected (``orientation_mismatch``);
     off by default (the paper checks scale only)."""
     from didymosnet.features.detect import detect_sift
-    from didymosnet.patches.correspond import image_keypoints, match_pair, predicted_angle
+    from didymosnet.patches.correspond import image_keypoints, correspond_pair, predicted_angle
 
     sc = load_scene(scenes[0])
     views = build_mod._scene_views(sc)
@@ -259,17 +259,17 @@ def test_orientation_check(scenes):
     n_kept = n_rej = 0
     for i in range(len(kps) - 1):
         a, b, va, vb = kps[i], kps[i + 1], views[i], views[i + 1]
-        off = match_pair(a, b, va, vb)
+        off = correspond_pair(a, b, va, vb)
         assert off.counts["orientation_mismatch"] == 0
         uv = project(vb.cam, vb.R, vb.t, np.nan_to_num(a.X))[0]
         pred = predicted_angle(a, va, vb, uv)
         diff = np.degrees(np.abs(np.angle(np.exp(1j * (b.kp.angle[off.ib] - pred[off.ia])))))
-        on = match_pair(a, b, va, vb, angle_tol=30.0)
+        on = correspond_pair(a, b, va, vb, angle_tol=30.0)
         expect = off.ia[diff <= 30.0]
         assert np.array_equal(on.ia, expect)
         assert on.counts["orientation_mismatch"] == len(off.ia) - len(expect)
         assert on.counts["kept"] + on.counts["orientation_mismatch"] == off.counts["kept"]
-        assert match_pair(a, b, va, vb, angle_tol=0.0).counts["kept"] <= on.counts["kept"]
+        assert correspond_pair(a, b, va, vb, angle_tol=0.0).counts["kept"] <= on.counts["kept"]
         n_kept += on.counts["kept"]
         n_rej += on.counts["orientation_mismatch"]
     assert n_kept > 30 and n_rej > 0

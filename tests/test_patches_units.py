@@ -3,7 +3,7 @@ import pytest
 
 from didymosnet.patches.pairs import perspective_matrix, select_pairs
 from didymosnet.patches.storage import track_pairs
-from didymosnet.patches.tracks import build_tracks, scale_check_tracks, union_find
+from didymosnet.patches.grouping import build_tracks, scale_check_tracks, union_find
 from didymosnet.scenes.geometry import relative_rotation_deg
 
 
@@ -72,7 +72,7 @@ def test_no_torch_import():
 
 
 def test_evaluate_module_bad_file_one_line(tmp_path, capsys):
-    from didymosnet.patches.evaluate import main
+    from didymosnet.patches.sanity import main
 
     assert main([str(tmp_path / "missing.h5")]) == 2
     err = capsys.readouterr().err.strip()

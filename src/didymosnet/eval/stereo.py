@@ -15,7 +15,7 @@ Pairs (:func:`sample_pairs`): unordered pairs whose perspective change, the rota
 R_B R_Aᵀ, is ≤ ``max_perspective`` (60°, Driver et al. 2022) and whose covisible fraction
 (:func:`overlap`) is ≥ ``min_overlap``; a seeded random subset of ``max_pairs``.
 
-Ground truth (:func:`didymosnet.patches.correspond.match_pair`, reused): keypoint i of A has
+Ground truth (:func:`didymosnet.patches.correspond.correspond_pair`, reused): keypoint i of A has
 a GT match j in B when A's range at i is valid (and i is inside A's mask), its projection into
 B is inside B's frame and mask and not occluded (range test, 1 % relative), the nearest B
 keypoint j lies within ``max_px`` = 3 px and the relation is mutual (j's projection into A is
@@ -204,7 +204,7 @@ def _c_extract(feature, n, weights_dir, superpoint_weights, scene_path, i) -> di
     from ..cluster import worker_cache
 
     ext = worker_cache(("stereo-ext", feature, n, str(weights_dir), str(superpoint_weights)),
-                       lambda: make_extractor(feature, n, weights_dir, superpoint_weights)[0], size=4)
+                       lambda: _extractor_or_reason(feature, n, weights_dir, superpoint_weights)[0], size=4)
     img = _c_scene(scene_path).scene.load_image(i)
     return _feature_arrays(ext(img), img)
 
@@ -215,8 +215,8 @@ def _c_score(scene_path, cache_path, conf, chunk) -> list:
     out = []
     with h5files.open_h5(cache_path) as f:
         for k, a, b in chunk:
-            kpa, da = read_features(f, sd.name(a))
-            kpb, db = read_features(f, sd.name(b))
+            kpa, da = read_cached_features(f, sd.name(a))
+            kpb, db = read_cached_features(f, sd.name(b))
             out.append((k, score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)))
     return out
 
@@ -258,7 +258,7 @@ def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, 
     return path
 
 
-def read_features(f, key):
+def read_cached_features(f, key):
     """(Keypoints, descriptors (N, D)) of one image group of an export file."""
     from ..features.detect import Keypoints
 
@@ -273,14 +273,14 @@ def read_features(f, key):
 def score_pair(kpa, da, kpb, db, va, vb, conf: StereoConf) -> dict:
     """Metrics and pose error of one pair (module docstring); also the matches for plots."""
     from ..features.match import match_mutual_nn
-    from ..patches.correspond import image_keypoints, match_pair
+    from ..patches.correspond import image_keypoints, correspond_pair
 
     if len(kpa) and len(kpb):
         m, _ = match_mutual_nn(da, db)
     else:
         m = np.zeros((0, 2), np.int64)
     a, b = image_keypoints(kpa, va), image_keypoints(kpb, vb)
-    gt = match_pair(a, b, va, vb, max_px=conf.max_px, occlusion_tol=conf.occlusion_tol, scale_tol=np.inf)
+    gt = correspond_pair(a, b, va, vb, max_px=conf.max_px, occlusion_tol=conf.occlusion_tol, scale_tol=np.inf)
     res = match_metrics(m, gt.ia, gt.ib, len(kpa))
     R_gt, t_gt = relative_pose(va.R, va.t, vb.R, vb.t)
     res["pose_error"] = relative_pose_error(kpa.xy[m[:, 0]], kpb.xy[m[:, 1]], va.cam.K, vb.cam.K, R_gt, t_gt,
@@ -311,7 +311,7 @@ def _unavailable(scene, feature, n, reason, n_images=None) -> dict:
             "auc5": None, "auc10": None, "auc20": None}
 
 
-def make_extractor(feature: str, n: int, weights_dir=None, superpoint_weights=None):
+def _extractor_or_reason(feature: str, n: int, weights_dir=None, superpoint_weights=None):
     """(extractor, None), or (None, reason) when it is unavailable here (missing weights or
     optional package: a record with ``"available": false``); UserError for a bad name."""
     from ..extractors import Unavailable, make_extractor as build
@@ -371,7 +371,7 @@ def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoi
         ids = sorted({p[0] for p in pairs} | {p[1] for p in pairs})
         for feat in features:
             for n in n_features:
-                ext, why = make_extractor(feat, n, weights_dir, superpoint_weights)
+                ext, why = _extractor_or_reason(feat, n, weights_dir, superpoint_weights)
                 if ext is None:
                     log(f"{sd.key} {feat} n={n}: unavailable ({why})")
                     results.append(_unavailable(sd.key, feat, n, why, len(sd.ids)))
@@ -392,8 +392,8 @@ def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoi
                 per = []
                 with h5files.open_h5(path) as f:
                     for k, (a, b, ang, ov) in enumerate(pairs):
-                        kpa, da = read_features(f, sd.name(a))
-                        kpb, db = read_features(f, sd.name(b))
+                        kpa, da = read_cached_features(f, sd.name(a))
+                        kpb, db = read_cached_features(f, sd.name(b))
                         r = scored[k] if k in scored else score_pair(kpa, da, kpb, db, sd.view(a), sd.view(b), conf)
                         r.update(pair=(sd.name(a), sd.name(b)), perspective=ang, overlap=ov)
                         per.append(r)

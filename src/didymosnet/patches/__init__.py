@@ -11,14 +11,14 @@ real images through random homographies.
 
 from .build import default_conf, format_stats, make_patches, resolve_conf
 from .homographic import make_homographic_patches
-from .correspond import REASONS, ImageKeypoints, PairResult, View, image_keypoints, match_pair
+from .correspond import REASONS, ImageKeypoints, Correspondences, View, image_keypoints, correspond_pair
 from .pairs import perspective_matrix, select_pairs
 from .storage import ConcatPatches, PairSampler, PatchDataset, track_pairs
-from .tracks import build_tracks, scale_check_tracks, union_find
+from .grouping import build_tracks, scale_check_tracks, union_find
 
 __all__ = [
     "make_patches", "make_homographic_patches", "ConcatPatches", "default_conf", "resolve_conf", "format_stats",
-    "REASONS", "View", "ImageKeypoints", "PairResult", "image_keypoints", "match_pair",
+    "REASONS", "View", "ImageKeypoints", "Correspondences", "image_keypoints", "correspond_pair",
     "select_pairs", "perspective_matrix", "build_tracks", "scale_check_tracks", "union_find",
     "PatchDataset", "PairSampler", "track_pairs",
 ]

@@ -3,7 +3,7 @@
 Per scene: (1) detect keypoints in every image (SIFT, or FAST for the binary models) and
 attach their ground-truth range/point/GSD; (2) for every image pair within
 ``max_perspective`` find the ground-truth correspondences
-(:func:`didymosnet.patches.correspond.match_pair`); (3) group them into tracks, run the
+(:func:`didymosnet.patches.correspond.correspond_pair`); (3) group them into tracks, run the
 per-track scale check, cut the 32×32 patches (16η SIFT, 31η FAST) and append them to the
 HDF5 file (:mod:`didymosnet.patches.storage`).
 
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from .correspond import REASONS, View, image_keypoints, match_pair
+from .correspond import REASONS, View, image_keypoints, correspond_pair
 from ..defaults import N_FEATURES
 from .pairs import select_pairs
 from .storage import FORMAT, FORMAT_VERSION, PatchWriter
-from .tracks import build_tracks, scale_check_tracks
+from .grouping import build_tracks, scale_check_tracks
 
 VERSION = 1
 
@@ -115,7 +115,7 @@ def patch_inside(kp, shape) -> np.ndarray:
 def _pair_worker(p):
     conf = _G["conf"]
     i, j = _G["pairs"][p]
-    r = match_pair(_G["kps"][i], _G["kps"][j], _G["views"][i], _G["views"][j], conf["max_px"],
+    r = correspond_pair(_G["kps"][i], _G["kps"][j], _G["views"][i], _G["views"][j], conf["max_px"],
                    conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))
     return p, r
 
@@ -179,7 +179,7 @@ def _c_detect(scene_dir, conf, i):
 
 
 def _c_pairs(scene_dir, conf, kp_file, chunk):
-    """[(pair index, PairResult)] for ``chunk`` [(p, i, j)]."""
+    """[(pair index, Correspondences)] for ``chunk`` [(p, i, j)]."""
     from ..cluster import worker_cache
 
     def ik(i):
@@ -187,7 +187,7 @@ def _c_pairs(scene_dir, conf, kp_file, chunk):
                                                                         _c_view(scene_dir, i)))
     out = []
     for p, i, j in chunk:
-        out.append((p, match_pair(ik(i), ik(j), _c_view(scene_dir, i), _c_view(scene_dir, j), conf["max_px"],
+        out.append((p, correspond_pair(ik(i), ik(j), _c_view(scene_dir, i), _c_view(scene_dir, j), conf["max_px"],
                                   conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))))
     return out
 

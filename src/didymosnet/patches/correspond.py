@@ -156,7 +156,7 @@ def _scale_and_angle(reason, ib_of, gt_ratio, scale_a, scale_b, angle_b, pred, s
 
 
 @dataclass
-class PairResult:
+class Correspondences:
     """Kept correspondences of one pair: indices ``ia``/``ib`` into the two keypoint sets,
     ``residual`` (px) = distance of A's exact projection to the matched B keypoint, and
     ``counts`` {reason: number of A keypoints} (see module docstring)."""
@@ -167,9 +167,9 @@ class PairResult:
     counts: dict
 
 
-def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px: float = 3.0,
+def correspond_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px: float = 3.0,
                occlusion_tol: float = 0.01, scale_tol: float = 0.25,
-               angle_tol: float | None = None) -> PairResult:
+               angle_tol: float | None = None) -> Correspondences:
     """Ground-truth correspondences A↔B (see module docstring for the tests and their order).
 
     ``angle_tol``: degrees, or None (default, as the paper) for no orientation check."""
@@ -177,7 +177,7 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
     reason = np.full(na, -1, np.int64)
     reason[~a.valid] = 0
     counts = dict.fromkeys(REASONS, 0)
-    empty = PairResult(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32), counts)
+    empty = Correspondences(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32), counts)
     if na == 0:
         return empty
     uv_ab, code_ab = visible(a.X, vb, occlusion_tol)
@@ -206,4 +206,4 @@ def match_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px:
         counts[name] = int(np.sum(reason == k))
     jb = ib_of[keep]
     res = np.linalg.norm(uv_ab[keep] - b.kp.xy[jb], axis=1).astype(np.float32)
-    return PairResult(keep, jb, res, counts)
+    return Correspondences(keep, jb, res, counts)

@@ -35,7 +35,7 @@ from ..errors import UserError
 from .build import _map, patch_inside
 from .correspond import REASONS, _assign_nearest, _nearest, _scale_and_angle
 from .storage import FORMAT, FORMAT_VERSION, PatchWriter
-from .tracks import build_tracks, scale_check_tracks
+from .grouping import build_tracks, scale_check_tracks
 
 VERSION = 1
 

@@ -1,6 +1,6 @@
 """Sanity numbers for a patch file: NCC of matching vs. random pairs, residuals, counts.
 
-    python -m didymosnet.patches.evaluate bennu_sift.h5 [more.h5 ...]   # one JSON line each
+    python -m didymosnet.patches.sanity bennu_sift.h5 [more.h5 ...]   # one JSON line each
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def summary(path) -> dict:
 
 
 def main(argv=None) -> int:
-    """``python -m didymosnet.patches.evaluate FILE...``: one JSON line per file; exit 2 with a
+    """``python -m didymosnet.patches.sanity FILE...``: one JSON line per file; exit 2 with a
     one-line message on a missing or bad file."""
     import argparse
 
