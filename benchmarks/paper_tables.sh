@@ -47,19 +47,19 @@ PY="${PYTHON:-$(command -v python || echo /work/venv/bin/python)}"
 BODIES="bennu eros itokawa 67p phobos"
 if [[ -z "${PATCH_FILES:-}" ]]; then
   PATCH_FILES=""
-  for b in $BODIES; do f="$DATA/${b}_sift.h5"; [[ -f "$f" ]] && PATCH_FILES+=" $f"; done
+  for b in $BODIES; do f="$DATA/${b}_sift.h5"; if [[ -f "$f" ]]; then PATCH_FILES+=" $f"; fi; done
 fi
 if [[ -z "${PAPER_PATCH_FILES+x}" ]]; then
   PAPER_PATCH_FILES=""
-  for b in $BODIES; do f="$DATA/${b}_sift_paper.h5"; [[ -f "$f" ]] && PAPER_PATCH_FILES+=" $f"; done
+  for b in $BODIES; do f="$DATA/${b}_sift_paper.h5"; if [[ -f "$f" ]]; then PAPER_PATCH_FILES+=" $f"; fi; done
 fi
 if [[ -z "${SCENES:-}" ]]; then
   SCENES=""
   for b in $BODIES; do
     s="$DATA/scenes/$b/c01"
-    n_img=$(ls "$s/images" 2>/dev/null | wc -l); n_dep=$(ls "$s/depth" 2>/dev/null | wc -l)
+    n_img=$( (ls "$s/images" 2>/dev/null || true) | wc -l); n_dep=$( (ls "$s/depth" 2>/dev/null || true) | wc -l)
     if [[ "$n_img" -lt 60 || "$n_dep" -lt "$n_img" ]]; then s="$DATA/scenes/$b/c00"; fi
-    [[ -d "$s" ]] && SCENES+=" $s"
+    if [[ -d "$s" ]]; then SCENES+=" $s"; fi
   done
 fi
 MODELS="${MODELS:-sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp}"
@@ -79,7 +79,7 @@ if [[ -z "${SKIP_PATCHES:-}" ]]; then
   --n-pairs "$N_PAIRS" --json "$RES/patch_table.json" --table "$RES/patch_table.md"
 TABLES="patch_table"
 fi
-[[ -z "${SKIP_STEREO:-}" ]] && TABLES="$TABLES stereo_table"
+if [[ -z "${SKIP_STEREO:-}" ]]; then TABLES="$TABLES stereo_table"; fi
 if [[ -n "$PAPER_PATCH_FILES" && -z "${SKIP_PATCHES:-}" ]]; then
   # shellcheck disable=SC2086
   "$PY" -m didymosnet eval patches $PAPER_PATCH_FILES --models "$MODELS" --weights-dir "$WEIGHTS_DIR" \

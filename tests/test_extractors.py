@@ -109,3 +109,15 @@ def test_engine_cache_gives_the_same_descriptors_without_torch(tmp_path, monkeyp
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "DIDYMOSNET_CACHE": str(tmp_path)})
     assert out.stdout.split() == ["False", "engine"]
+
+
+def test_make_extractor_weights_rules(tmp_path):
+    from didymosnet.errors import UserError
+    from didymosnet.extractors import Unavailable, make_extractor
+
+    # a weights folder is for the zoo nets; other features ignore it (eval stereo passes it to all)
+    assert make_extractor("sift", 100, weights_dir=tmp_path).name == "sift"
+    with pytest.raises(UserError, match="does not apply"):
+        make_extractor("orb", 100, weights=tmp_path / "w.pt")
+    with pytest.raises(Unavailable, match="weights not found"):
+        make_extractor("fast+didymosnet_pm", 100, weights_dir=tmp_path)

@@ -110,7 +110,7 @@ def make_extractor(feature: str, n_features: int = N_FEATURES, weights=None, wei
         conf["weights"] = weights
         if allow_random:
             conf["allow_random"] = True
-    elif weights is not None or weights_dir is not None:
+    elif weights is not None:  # (a weights_dir holds the zoo nets' files: other features ignore it)
         raise UserError(f"--weights does not apply to {feature!r} (only to dog+MODEL / fast+MODEL)")
     if feature == "superpoint":
         conf["weights"] = superpoint_weights
