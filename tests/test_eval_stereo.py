@@ -150,3 +150,21 @@ def test_nan_depth_pairs_are_counted_not_dropped_silently(scene, tmp_path):
     msgs = []
     es.evaluate_stereo([d], ["orb"], n_features=(100,), out_dir=tmp_path / "out", log=msgs.append)
     assert any("no finite depth" in m for m in msgs), msgs
+
+
+def test_damaged_cache_rebuilt_and_missing_superpoint_file_is_na(scene, tmp_path):
+    from didymosnet.extractors import get_extractor
+
+    sd = es.SceneData(scene)
+    ext = get_extractor("sift", n_features=50)
+    p = es.export_features(sd, sd.ids[:1], ext, 50, tmp_path)
+    p.write_bytes(p.read_bytes()[:200])  # a crash mid-write: not an HDF5 file any more
+    logs = []
+    p2 = es.export_features(sd, sd.ids[:1], ext, 50, tmp_path, log=logs.append)
+    assert p2 == p and any("unreadable" in m for m in logs)
+    kp, d = es.read_cached_features(h5py.File(p, "r"), sd.name(sd.ids[0]))
+    assert 0 < len(kp) <= 50 and d.shape == (len(kp), 128)
+    res = es.evaluate_stereo([scene], ["superpoint"], (50,), out_dir=tmp_path / "o",
+                             superpoint_weights=tmp_path / "nope.pth", conf=es.StereoConf(max_pairs=1))
+    (r,) = res["results"]
+    assert r["available"] is False and "not found" in r["reason"]

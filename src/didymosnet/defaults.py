@@ -1,11 +1,14 @@
-"""Defaults shared by the library and the CLI (no imports: the CLI reads them at start-up).
+"""Defaults shared by the library and the CLI (stdlib only: the CLI reads them at start-up).
 
 The library functions take these as their defaults and the commands derive theirs from them
 (dataclass options such as :class:`didymosnet.eval.conf.StereoConf` likewise), so the two
 cannot drift apart.
 """
 
+from pathlib import Path
+
 N_FEATURES = 2000  # keypoints per image: every extractor, extract, match-images, track
 MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detection (bounded memory)
 DEMO_N_FEATURES = 1000  # keypoints per image of `didymosnet demo` (its documented protocol)
 RANSAC_PX = 5.0  # px: the RANSAC threshold of match, match-images and track (features.geometry.verify)
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"  # the shipped <model>.pt files

@@ -1,4 +1,5 @@
-"""``didymosnet demo``: SIFT vs DidymosNet on the bundled OSIRIS-REx TAG frames, offline.
+"""``didymosnet demo``: SIFT, ORB, XFeat (with the ``[xfeat]`` extra) and DidymosNet / DidymosNet± on
+the bundled OSIRIS-REx TAG frames, offline.
 
 Pipeline per feature: extract (TAGSAM arm masked, :func:`didymosnet.features.masks.tag_mask`)
 → mutual-NN matching of consecutive bundled frames (5 GIF frames apart) → fundamental-matrix

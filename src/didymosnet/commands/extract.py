@@ -29,7 +29,8 @@ from ._args import MASK_HELP, max_side, positive_int, resolve_mask
 def add_arguments(p):
     p.add_argument("inputs", nargs="+", metavar="IMAGE_DIR|IMAGES", help="folder, glob, .txt list, files, GIF")
     p.add_argument("--features", default="dog+didymosnet", help="feature name (default dog+didymosnet); "
-                   "sift, orb, dog+hynet, dog+didymosnet, fast+didymosnet_pm, fast+didymosnet_pmp, superpoint")
+                   "sift, orb, xfeat, dog+hynet, dog+didymosnet, dog0+didymosnet, fast+didymosnet_pm, "
+                   "fast+didymosnet_pmp, superpoint, or any dog+MODEL / dog0+MODEL / fast+MODEL")
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="max keypoints per image (default %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="features .h5 file")
     p.add_argument("--weights", type=Path, help="weights file for dog+MODEL / fast+MODEL (default: shipped)")

@@ -109,7 +109,9 @@ class _Row:
         else:
             from ..extractors import load_describer
 
-            d = load_describer(model, backend=describer, threads=threads, allow_random=True, cache=False)
+            # one forward pass over all N patches (batch ≥ any n), as the table has always timed it
+            d = load_describer(model, backend=describer, threads=threads, allow_random=True, cache=False,
+                               batch=1 << 30)
             net = d.net
             self.size_kb = count(net).size_kb
             self.net = net

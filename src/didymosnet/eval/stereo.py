@@ -54,6 +54,7 @@ import numpy as np
 from ..features.geometry import relative_pose, relative_pose_error
 from ..metrics import pose_auc
 from ..scenes.views import SceneData, visible
+from ..errors import UserError
 from ..features import h5files
 from .conf import StereoConf
 
@@ -232,11 +233,14 @@ def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, 
     path = Path(cache_dir) / sd.key / f"{ext.name.replace('+', '_')}-n{n}.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_file():
-        with h5files.open_h5(path) as f:
-            stale = h5files.get_text(f, "config_hash", path) != h
-        if stale:
+        try:
+            with h5files.open_h5(path) as f:
+                why = "configuration changed" if h5files.get_text(f, "config_hash", path) != h else None
+        except UserError as e:  # a cache file damaged by a crash: rebuilt, never fatal
+            why = f"unreadable ({e})"
+        if why:
             if log:
-                log(f"{path.name}: configuration changed, re-exporting")
+                log(f"{path.name}: {why}, re-exporting")
             path.unlink()
     with h5files.open_h5(path, "a") as f:
         h5files.cleanup(f)
@@ -255,6 +259,7 @@ def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, 
             for i in todo:
                 img = sd.scene.load_image(i)
                 h5files.write_features(f, sd.name(i), **_feature_arrays(ext(img), img))
+                f.flush()  # a killed run leaves a readable file of whole groups; the next one resumes
     return path
 
 

@@ -21,8 +21,7 @@ from ..errors import UserError
 from ..outputs import file_sha16
 from .base import Unavailable
 
-#: The shipped weights (``<model>.pt``); found without importing the torch-based zoo.
-WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+from ..defaults import WEIGHTS_DIR  # the shipped weights, found without importing the torch-based zoo
 BACKENDS = ("engine", "torch")
 
 

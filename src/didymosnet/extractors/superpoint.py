@@ -29,6 +29,8 @@ class SuperPointExtractor(Extractor):
         net = SuperPoint(nms_radius=self.conf["nms_radius"], keypoint_threshold=self.conf["keypoint_threshold"],
                          max_keypoints=self.conf["n_features"])
         self.weights = Path(self.conf["weights"])
+        if not self.weights.is_file():
+            raise Unavailable(f"SuperPoint weights not found: {self.weights}")
         self.net = load_weights(net, self.weights)
 
     @property

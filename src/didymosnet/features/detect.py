@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..defaults import N_FEATURES
+
 SIZE_PER_SCALE = {"sift": 2.0, "fast": 31.0}
 PATCH_FACTOR = {"sift": 16.0, "fast": 31.0}
 
@@ -125,7 +127,7 @@ def _check(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(img)
 
 
-def detect_sift(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None = None,
+def detect_sift(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None,
                 first_octave: int = -1, **sift_params) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
 
@@ -164,7 +166,7 @@ def detect_sift(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None
     return _sorted(kp)
 
 
-def detect_fast(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None = None,
+def detect_fast(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None,
                 scale_factor: float = 1.2, n_levels: int = 8, fast_threshold: int = 20,
                 edge_threshold: int = 31) -> Keypoints:
     """FAST keypoints on an image pyramid, exactly as ORB detects them (``cv2.ORB``
@@ -187,7 +189,7 @@ def detect_fast(img: np.ndarray, n_features: int = 1000, mask: np.ndarray | None
 DETECTORS = {"sift": detect_sift, "fast": detect_fast}
 
 
-def detect(img: np.ndarray, detector: str = "sift", n_features: int = 1000, **kw) -> Keypoints:
+def detect(img: np.ndarray, detector: str = "sift", n_features: int = N_FEATURES, **kw) -> Keypoints:
     """Dispatch to :func:`detect_sift` or :func:`detect_fast` by name."""
     try:
         fn = DETECTORS[detector]

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import torch
 
+from ..defaults import WEIGHTS_DIR  # the shipped weights
 from ..errors import UserError
 from .descriptor import ConvSpec, DescriptorNet, NetSpec
 
 WEIGHTS_FORMAT = "didymosnet-weights"
 WEIGHTS_VERSION = 1
-WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 
 
 def _trunk(binary: bool) -> tuple[ConvSpec, ...]:

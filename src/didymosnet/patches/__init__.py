@@ -3,10 +3,10 @@
 Procedure (paper, "Dataset Generation"): pairs within 60° perspective change
 (:mod:`.pairs`), SIFT/FAST keypoints, ground-truth correspondences through range maps
 and poses with 3 px / bijective / 25 % scale checks (:mod:`.correspond`), tracks
-(:mod:`.tracks`), 32×32 patches in one HDF5 file and fast training batches
+(:mod:`.grouping`), 32×32 patches in one HDF5 file and fast training batches
 (:mod:`.storage`). :func:`make_patches` runs it all (:mod:`.build`).
 :func:`make_homographic_patches` (:mod:`.homographic`) writes the same layout from unposed
-real images through random homographies.
+real images through random homographies. :mod:`.sanity`: NCC sanity numbers of a patch file.
 """
 
 from .build import default_conf, format_stats, make_patches, resolve_conf

@@ -27,7 +27,6 @@ import numpy as np
 
 from ..errors import UserError
 from .correspond import REASONS, View, image_keypoints, correspond_pair
-from ..defaults import N_FEATURES
 from .pairs import select_pairs
 from .storage import FORMAT, FORMAT_VERSION, PatchWriter
 from .grouping import build_tracks, scale_check_tracks
@@ -36,7 +35,7 @@ VERSION = 1
 
 default_conf = {
     "detector": "sift",        # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
-    "n_features": N_FEATURES,  # keypoints per image (didymosnet.defaults)
+    "n_features": 2000,        # keypoints per image (the dataset recipe)
     "contrast_threshold": 0.04,  # SIFT DoG contrast threshold (OpenCV/Lowe default 0.04)
     "max_perspective": 60.0,   # degrees, pairs above are not matched
     "min_perspective": 0.0,
