@@ -21,10 +21,12 @@ def _plt():
     return plt
 
 
-def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_lines=400, gap=10):
+def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_lines=400, gap=10,
+                 wrong_as_dots=False):
     """Two images side by side on ``ax`` with match lines.
 
-    ``correct``: (M,) bool → green (True) / red (False); None → all yellow. Keypoints in
+    ``correct``: (M,) bool → green (True) / red (False); None → all yellow; ``wrong_as_dots``: wrong
+    matches as red keypoint dots only, every correct one as a line (for mostly-wrong sets). Keypoints in
     OpenCV pixels (top-left pixel centre (0, 0)); imshow's default extent puts pixel centres
     at integers, so no shift is needed.
     """
@@ -36,7 +38,14 @@ def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_
     ax.imshow(canvas, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
     ax.set_axis_off()
     m = np.asarray(matches).reshape(-1, 2)
-    if len(m):
+    if len(m) and wrong_as_dots and correct is not None:
+        ok = np.asarray(correct, bool)
+        for a, b in zip(np.asarray(kp0)[m[ok, 0]], np.asarray(kp1)[m[ok, 1]]):
+            ax.plot([a[0], b[0] + w0 + gap], [a[1], b[1]], "-", color=GOOD, lw=0.7)
+        bad = m[~ok]
+        ax.scatter(np.asarray(kp0)[bad[:, 0], 0], np.asarray(kp0)[bad[:, 0], 1], s=2, c=BAD)
+        ax.scatter(np.asarray(kp1)[bad[:, 1], 0] + w0 + gap, np.asarray(kp1)[bad[:, 1], 1], s=2, c=BAD)
+    elif len(m):
         rng = np.random.default_rng(0)
         sel = np.arange(len(m)) if len(m) <= max_lines else np.sort(rng.choice(len(m), max_lines, replace=False))
         # draw wrong matches last so they are visible
@@ -70,7 +79,10 @@ def _save(plt, fig, path, suptitle: str = "", colors: int | None = None) -> None
     palette PNG of that many colours), close."""
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
+        h = fig.get_size_inches()[1]
+        fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / h))  # room for the title above the first panel
+    else:
+        fig.tight_layout()
     from ..outputs import atomic_output
 
     path = Path(path)
@@ -104,16 +116,18 @@ class MatchPanel:
     title: str = ""
 
 
-def plot_match_grid(path, panels: list[MatchPanel], suptitle="", colors: int | None = None):
-    """Several match panels stacked → ``path`` (PNG); ``colors``: re-save with an adaptive palette
-    of that many colours (gray images and a few line colours lose nothing visible)."""
+def plot_match_grid(path, panels: list[MatchPanel], suptitle="", colors: int | None = None, width: float = 10.0,
+                    dpi: int = 100, wrong_as_dots: bool = False):
+    """Several match panels stacked → ``path`` (PNG), ``width`` inches at ``dpi``; ``colors``: re-save
+    with an adaptive palette of that many colours (gray images and a few line colours lose nothing
+    visible); ``wrong_as_dots``: see :func:`draw_matches`."""
     plt = _plt()
     img0, img1 = panels[0].img0, panels[0].img1
     aspect = max(img0.shape[0], img1.shape[0]) / (img0.shape[1] + img1.shape[1])
-    fig, axes = plt.subplots(len(panels), 1, figsize=(10, len(panels) * (10 * aspect + 0.4) + 0.5), dpi=100,
+    fig, axes = plt.subplots(len(panels), 1, figsize=(width, len(panels) * (width * aspect + 0.4) + 0.5), dpi=dpi,
                              squeeze=False)
     for ax, p in zip(axes[:, 0], panels):
-        draw_matches(ax, p.img0, p.img1, p.kp0, p.kp1, p.matches, p.correct, p.title)
+        draw_matches(ax, p.img0, p.img1, p.kp0, p.kp1, p.matches, p.correct, p.title, wrong_as_dots=wrong_as_dots)
     _save(plt, fig, path, suptitle, colors)
 
 
@@ -166,7 +180,8 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
 
 def plot_stereo(path, shown) -> Path:
     """Figures 3–4 of the paper: one :class:`didymosnet.eval.stereo.ShownPair`, a row per feature,
-    green = correct by ground truth, red = wrong → ``path`` (palette PNG)."""
+    every correct match (by ground truth) a green line, the keypoints of wrong ones red dots → ``path``
+    (palette PNG)."""
     from ..scenes.views import SceneData
 
     sd = SceneData(shown.scene_dir)
@@ -174,5 +189,6 @@ def plot_stereo(path, shown) -> Path:
     panels = [MatchPanel(ia, ib, r.kp_a, r.kp_b, r.matches, r.correct,
                          f"{r.feature}: {int(np.sum(r.correct))} correct / {len(r.matches)} matches, "
                          f"pose err {r.pose_error:.1f}°") for r in shown.rows]
-    plot_match_grid(path, panels, f"{shown.scene}: {shown.names[0]} ↔ {shown.names[1]}", colors=64)
+    plot_match_grid(path, panels, f"{shown.scene}: {shown.names[0]} ↔ {shown.names[1]}; green = correct, red dots = "
+                    "wrong matches", colors=64, width=6.4, dpi=80, wrong_as_dots=True)
     return Path(path)
