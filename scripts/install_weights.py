@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 WDIR = ROOT / "src" / "didymosnet" / "weights"
 MODELS = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
 MAX_BYTES = 5 * 1024 * 1024
+UNSHIPPED = "## Runs not shipped"  # BUDGET.md keeps this section (and what follows) when rewritten
 
 
 def _check_not_collapsed(run: Path, meta: dict) -> None:
@@ -109,7 +110,9 @@ def write_record(rows: list[dict]) -> None:
            "one-thread runs ran two side by side on the 2 cores, the two-thread run alone.",
            "`init`: a warm-started net also carries the budget of the net it started from (its row above);",
            "its `steps` and `patches seen` are its own, after the warm start.", ""]
-    (WDIR / "BUDGET.md").write_text("\n".join(md))
+    old = (WDIR / "BUDGET.md").read_text() if (WDIR / "BUDGET.md").is_file() else ""
+    keep = old[old.index(UNSHIPPED):] if UNSHIPPED in old else ""  # the hand-kept record of other runs
+    (WDIR / "BUDGET.md").write_text("\n".join(md) + ("\n" + keep if keep else ""))
 
 
 def main(argv=None) -> int:

@@ -296,6 +296,16 @@ def ratios(res: dict) -> dict:
     ext = [r["per_n"][big]["extract_ms"] for r in res["results"] if r["per_n"][big]["extract_ms"] > 0]
     if ext:
         out[f"max extract_ms at {big}"] = round(max(ext), 2)
+    # end to end at 1000 features (detect + cut + describe; issue #18's targets)
+    def e2e(k):
+        p = rows[k]["per_n"].get("1000") if k in rows else None
+        return None if p is None else p["detect_ms"] + p["extract_ms"] + p["describe_ms"]
+
+    for a, b in (("fast+didymosnet_pmp", "sift"), ("dog+didymosnet", "sift"), ("dog0+didymosnet", "sift"),
+                 ("xfeat", "fast+didymosnet_pmp"), ("fast+didymosnet_pm", "sift")):
+        ta, tb = e2e(a), e2e(b)
+        if ta and tb:
+            out[f"{a}/{b} end-to-end at 1000"] = round(ta / tb, 3)
     return out
 
 
