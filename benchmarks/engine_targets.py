@@ -1,7 +1,8 @@
 """The engine on forced numba targets (issue #18, portability): bits and speed, side by side.
 
 For each target (the host CPU, ``haswell``: AVX2 + POPCNT, ``x86-64``: the generic baseline,
-SSE2 only, no POPCNT) a fresh process with ``NUMBA_CPU_NAME`` set (and its own numba cache) runs
+SSE2 only, no POPCNT) a fresh process with ``NUMBA_CPU_NAME`` and ``NUMBA_CPU_FEATURES=""`` set (the
+name alone keeps the host's features in numba) and its own numba cache runs
 the shipped DidymosNet, DidymosNet± and ±′ engines on the same 2,000 patches cut from the bundled
 NEAR MSI frame, 1 thread, and reports ms per descriptor (median of 5) and the SHA-256 of every
 model's descriptors. Equal hashes across targets = the same bits. The bit-exactness tests
@@ -50,8 +51,10 @@ print("RESULT " + json.dumps(out))
 def run_target(target: str, tests: bool) -> dict:
     env = dict(os.environ)
     env.pop("NUMBA_CPU_NAME", None)
-    if target != "host":
+    env.pop("NUMBA_CPU_FEATURES", None)
+    if target != "host":  # both: with the name alone numba keeps the host's features (AVX-512 here)
         env["NUMBA_CPU_NAME"] = target
+        env["NUMBA_CPU_FEATURES"] = ""
     with tempfile.TemporaryDirectory() as cache:
         env["NUMBA_CACHE_DIR"] = cache
         r = subprocess.run([sys.executable, "-c", CHILD % {"models": MODELS}], env=env, capture_output=True,

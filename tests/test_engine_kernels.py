@@ -24,15 +24,9 @@ def test_tsum_matches_torch_sum(n):
     assert n < 16 or (ours != naive).any()  # the order matters: the test can fail
 
 
-def _has_vpopcntdq() -> bool:
-    try:
-        return "avx512_vpopcntdq" in open("/proc/cpuinfo").read()
-    except OSError:
-        return False
-
-
-@pytest.mark.skipif(not _has_vpopcntdq(), reason="CPU lacks AVX-512 VPOPCNTDQ")
-def test_gemm_uses_vector_popcount():
+def test_gemm_uses_the_targets_popcount():
+    """The GEMM compiles to the popcount of the numba target (kernel_target): 16-lane vpopcntd on
+    AVX-512 VPOPCNTDQ, the POPCNT instruction on e.g. Haswell, a bit-trick expansion on plain x86-64."""
     from numba import njit
 
     f = njit(K._xnor_gemm.py_func, error_model="numpy")  # uncached copy, so the asm is inspectable
@@ -41,7 +35,14 @@ def test_gemm_uses_vector_popcount():
     f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32),
       True)
     asm = "\n".join(f.inspect_asm().values())
-    assert re.search(r"vpopcntd\s+%zmm", asm)  # 32-bit lanes, not widened to 64; 512-bit vectors
+    target = K.kernel_target()
+    cpu = target["cpu_name"]
+    if "AVX-512" in target["popcount"]:
+        assert re.search(r"vpopcntd\s+%zmm", asm)  # 32-bit lanes, not widened to 64; 512-bit vectors
+    elif "POPCNT" in target["popcount"] or cpu in ("haswell", "skylake", "broadwell", "znver2", "znver3"):
+        assert re.search(r"\bpopcnt[lq]?\s", asm) and not re.search(r"vpopcnt", asm)
+    elif cpu in ("x86-64", "generic"):
+        assert not re.search(r"popcnt", asm)  # no popcount instruction: LLVM's bit-trick expansion
     np.testing.assert_array_equal(z[:64], 288)  # all-zero bits agree everywhere: dot = K
 
 
@@ -57,14 +58,18 @@ def test_gemm_matches_numpy():
     np.testing.assert_array_equal(z.reshape(cout, P), (wb @ rb.T).astype(np.float32))
 
 
-@pytest.mark.skipif(not _has_vpopcntdq(), reason="CPU lacks AVX-512 VPOPCNTDQ")
 def test_tsum_is_vectorised():
+    """The float sum runs on vectors of the target: AVX (ymm/zmm) where it has them, SSE (xmm) on x86-64."""
     from numba import njit
 
     f = njit(K.tsum.py_func, error_model="numpy")
     x = np.ones(1024, np.float32)
     assert f(x, 0, 1024, np.zeros(128, np.float32), False) == 1024
-    assert re.search(r"vaddps\s.*%[yz]mm", "\n".join(f.inspect_asm().values()))
+    asm = "\n".join(f.inspect_asm().values())
+    if K.kernel_target()["cpu_name"] in ("x86-64", "generic"):
+        assert re.search(r"\baddps\s.*%xmm", asm)
+    else:
+        assert re.search(r"vaddps\s.*%[yz]mm", asm)
 
 
 def test_popcount_scalar():

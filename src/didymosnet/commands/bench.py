@@ -45,7 +45,8 @@ def run(args) -> int:
 
     kt = kernel_target()
     print(f"machine: {res['machine']}\nimage: {res['image']}\nengine kernels: numba target {kt['cpu_name']!r}"
-          f"{' (forced)' if kt['forced'] else ''}, popcount: {kt['popcount']}\n")
+          f"{' (forced)' if kt['forced'] else ''}, popcount: {kt['popcount']}"
+          + (f"\nwarning: {kt['warning']}" if kt.get("warning") else "") + "\n")
     print(format_markdown(res))
     print("\n" + "\n".join(f"{k}: {v}" for k, v in res["ratios"].items()))
     if args.json:

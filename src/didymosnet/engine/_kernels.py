@@ -42,28 +42,36 @@ CASCADE_N = 512  # tsum runs its level cascade from this many elements on
 
 
 def kernel_target() -> dict:
-    """The CPU numba compiles the kernels for (the host, or ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES``
-    when set) and the popcount path that gives: every kernel is plain LLVM IR (``llvm.ctpop``,
-    ``llvm.fma``), so any x86-64 or AArch64 target compiles it and gives the same bits; only the speed
-    differs (``docs/engine.md``, "Portability")."""
+    """The CPU numba compiles the kernels for and the popcount path that gives: every kernel is plain
+    LLVM IR (``llvm.ctpop``, ``llvm.fma``), so any x86-64 or AArch64 target compiles it and gives the
+    same bits; only the speed differs (``docs/engine.md``, "Portability").
+
+    numba compiles for ``NUMBA_CPU_NAME`` (default: the host) with the features of
+    ``NUMBA_CPU_FEATURES``; when only the name is set, numba still adds the *host's* features, so a
+    forced target needs both (``NUMBA_CPU_NAME=haswell NUMBA_CPU_FEATURES=""``: exactly Haswell's)."""
     import os
 
     from llvmlite import binding as llvm
     from numba.core import config
 
     name = config.CPU_NAME or llvm.get_host_cpu_name()
-    feats = config.CPU_FEATURES if config.CPU_FEATURES is not None else (
-        llvm.get_host_cpu_features().flatten() if not config.CPU_NAME else "")
+    if config.CPU_FEATURES is not None:
+        feats, implied = config.CPU_FEATURES, bool(config.CPU_NAME)
+    else:  # numba passes the host's features (codegen._get_host_cpu_features)
+        feats, implied = llvm.get_host_cpu_features().flatten(), False
     have = {f[1:] for f in feats.split(",") if f.startswith("+")}
-    if not config.CPU_NAME or config.CPU_FEATURES is not None:
+    if implied and not have:
+        path = f"as LLVM's {name!r} target defines (its own features only)"
+    else:
         vp = "avx512vpopcntdq" in have
         pc = "popcnt" in have
         path = ("AVX-512 VPOPCNTDQ (vpopcntd, 16 lanes)" if vp else "POPCNT (scalar per word, vectorised "
                 "by LLVM where it can)" if pc else "no popcount instruction (LLVM's bit-trick expansion)")
-    else:
-        path = f"as LLVM's {name!r} target defines (NUMBA_CPU_NAME)"
-    return {"cpu_name": name, "forced": bool(config.CPU_NAME or os.environ.get("NUMBA_CPU_FEATURES")),
-            "popcount": path}
+    forced = bool(config.CPU_NAME or os.environ.get("NUMBA_CPU_FEATURES") is not None)
+    out = {"cpu_name": name, "forced": forced, "popcount": path}
+    if config.CPU_NAME and config.CPU_FEATURES is None:
+        out["warning"] = "NUMBA_CPU_NAME without NUMBA_CPU_FEATURES keeps the host's features"
+    return out
 
 
 @intrinsic
