@@ -62,7 +62,7 @@ def main(argv=None) -> int:
             i, j, lab, _ = ep.eval_pairs(ds, a.n_pairs, 0)
             uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
             patches = ds[uniq]
-            ia, ib = inv[: len(i)], inv[len(i):]
+            ia, ib = inv[: len(i)], inv[len(i) :]
             cache = {}
             for name, m in models.items():
                 d = np.asarray(m.describe(patches), np.float32)
@@ -74,27 +74,49 @@ def main(argv=None) -> int:
             for s in range(a.simhash_seeds):
                 b = ep.simhash(cache["didymosnet (float)"], seed=s)
                 sh.append(100 * fpr95(np.linalg.norm(b[ia] - b[ib], axis=1), lab))
-            rows.append({"file": str(path), "body": body, "detector": det, "model": "simhash (float didymosnet)",
-                         "fpr95": float(np.mean(sh)), "seeds": sh})
+            rows.append(
+                {
+                    "file": str(path),
+                    "body": body,
+                    "detector": det,
+                    "model": "simhash (float didymosnet)",
+                    "fpr95": float(np.mean(sh)),
+                    "seeds": sh,
+                }
+            )
             print(f"{body} {det} simhash: {np.mean(sh):.2f} ({min(sh):.2f}-{max(sh):.2f})", flush=True)
     _ = base
     cols = sorted({(r["detector"], r["body"]) for r in rows})
     names = list(dict.fromkeys(r["model"] for r in rows))
     get = {(r["model"], r["detector"], r["body"]): r["fpr95"] for r in rows}
-    md = [f"FPR95 (%), {a.n_pairs} + {a.n_pairs} pairs per file; training body Bennu (held out: the rest).", "",
-          "| model | " + " | ".join(f"{b} ({d})" for d, b in cols) + " |", "|---|" + "---:|" * len(cols)]
+    md = [
+        f"FPR95 (%), {a.n_pairs} + {a.n_pairs} pairs per file; training body Bennu (held out: the rest).",
+        "",
+        "| model | " + " | ".join(f"{b} ({d})" for d, b in cols) + " |",
+        "|---|" + "---:|" * len(cols),
+    ]
     for n in names:
         md.append(f"| {n} | " + " | ".join(f"{get.get((n, d, b), float('nan')):.2f}" for d, b in cols) + " |")
-    md += ["", "Ratios (lower is better; goals: ± ≤ 0.5 × SIFT, ±′ ≤ 1.0 × SIFT, both ≤ 0.75 × SimHash):", "",
-           "| model | vs | " + " | ".join(f"{b} ({d})" for d, b in cols) + " |", "|---|---|" + "---:|" * len(cols)]
+    md += [
+        "",
+        "Ratios (lower is better; goals: ± ≤ 0.5 × SIFT, ±′ ≤ 1.0 × SIFT, both ≤ 0.75 × SimHash):",
+        "",
+        "| model | vs | " + " | ".join(f"{b} ({d})" for d, b in cols) + " |",
+        "|---|---|" + "---:|" * len(cols),
+    ]
     for n in names:
         if not n.startswith("didymosnet_p"):
             continue
         for ref in ("sift", "simhash (float didymosnet)"):
-            md.append(f"| {n} | {ref.split(' ')[0]} | " + " | ".join(
-                f"{get[(n, d, b)] / get[(ref, d, b)]:.2f}" for d, b in cols) + " |")
-    res = {"rows": rows, "n_pairs": a.n_pairs, "machine": machine_description(),
-           "command": "python benchmarks/binary_ablation.py " + " ".join(argv or sys.argv[1:])}
+            md.append(
+                f"| {n} | {ref.split(' ')[0]} | " + " | ".join(f"{get[(n, d, b)] / get[(ref, d, b)]:.2f}" for d, b in cols) + " |"
+            )
+    res = {
+        "rows": rows,
+        "n_pairs": a.n_pairs,
+        "machine": machine_description(),
+        "command": "python benchmarks/binary_ablation.py " + " ".join(argv or sys.argv[1:]),
+    }
     write_json(a.out, res)
     a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))

@@ -26,8 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_json  # noqa: E402
 
 
-def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, threads: int,
-          batch_pairs: int = 512) -> dict:
+def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, threads: int, batch_pairs: int = 512) -> dict:
     import torch
 
     from didymosnet.nn import BinaryConv2d
@@ -35,9 +34,21 @@ def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, t
     from didymosnet.train.losses import total_loss
     from didymosnet.train.trainer import Trainer
 
-    conf = resolve_config({"model": model, "data": {"train": data, "val_pairs": 2000},
-                           "train": {"epochs": 1, "lr": lr, "seed": seed, "threads": threads, "compile": False,
-                                     "max_steps_per_epoch": steps, "batch_pairs": batch_pairs}})
+    conf = resolve_config(
+        {
+            "model": model,
+            "data": {"train": data, "val_pairs": 2000},
+            "train": {
+                "epochs": 1,
+                "lr": lr,
+                "seed": seed,
+                "threads": threads,
+                "compile": False,
+                "max_steps_per_epoch": steps,
+                "batch_pairs": batch_pairs,
+            },
+        }
+    )
     tr = Trainer(conf, Path("/nonexistent-run-dir"), progress=False)
     m = tr.model
     bconvs = [(n, mod) for n, mod in m.named_modules() if isinstance(mod, BinaryConv2d)]
@@ -53,8 +64,15 @@ def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, t
         with torch.no_grad():
             tau_pos = float(torch.cat([t.tau.flatten() for t in tlus]).ge(0).float().mean()) if tlus else 0.0
             w_abs = float(np.mean([mod.weight.abs().mean().item() for _, mod in bconvs]))
-        return {"step": step, "val_fpr95": v["fpr95"], "distinct": v["distinct"], "bit_balance": v["bit_balance"],
-                "collapsed": v["collapsed"], "tau_ge0": tau_pos, "latent_abs_mean": w_abs}
+        return {
+            "step": step,
+            "val_fpr95": v["fpr95"],
+            "distinct": v["distinct"],
+            "bit_balance": v["bit_balance"],
+            "collapsed": v["collapsed"],
+            "tau_ge0": tau_pos,
+            "latent_abs_mean": w_abs,
+        }
 
     lc, P = conf["loss"], conf["train"]["batch_pairs"]
     m.train()
@@ -68,8 +86,17 @@ def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, t
             break
         m.train()
         desc, raw = m.forward_with_raw(tr._batch(ia, ib))
-        out = total_loss(desc[:P], desc[P:], raw[:P], raw[P:], binary=m.binary_descriptor, gamma=lc["gamma"],
-                         margin=lc["margin"], alpha=lc["alpha"], sos_k=lc["sos_k"])
+        out = total_loss(
+            desc[:P],
+            desc[P:],
+            raw[:P],
+            raw[P:],
+            binary=m.binary_descriptor,
+            gamma=lc["gamma"],
+            margin=lc["margin"],
+            alpha=lc["alpha"],
+            sos_k=lc["sos_k"],
+        )
         tr.opt.zero_grad(set_to_none=True)
         out["loss"].backward()
         tr.opt.step()  # constant lr: the schedule is not what is measured here
@@ -80,8 +107,15 @@ def trace(data: str, model: str, lr: float, steps: int, every: int, seed: int, t
         prev = cur
         if (k + 1) % every == 0:
             snaps.append(snapshot(k + 1))
-    return {"model": model, "lr": lr, "steps": len(flips), "wall_s": round(time.perf_counter() - t0, 1),
-            "layers": [n for n, _ in bconvs], "flips": flips, "snapshots": snaps}
+    return {
+        "model": model,
+        "lr": lr,
+        "steps": len(flips),
+        "wall_s": round(time.perf_counter() - t0, 1),
+        "layers": [n for n, _ in bconvs],
+        "flips": flips,
+        "snapshots": snaps,
+    }
 
 
 def main(argv=None) -> int:
@@ -112,10 +146,19 @@ def main(argv=None) -> int:
         for s in r["snapshots"]:
             win = [f["flip_share"] for f in r["flips"] if s["step"] - 20 < f["step"] <= s["step"]]
             fl = f"{100 * np.mean(win):.2f} %" if win else "—"
-            print(f"| {r['lr']:g} | {s['step']} | {fl} | {100 * s['tau_ge0']:.1f} % | {s['latent_abs_mean']:.4f} | "
-                  f"{s['distinct']:.3f} | {s['bit_balance']:.3f} | {s['val_fpr95']:.1f} |")
-    write_json(a.out, {"runs": runs, "machine": machine_description(), "data": a.data,
-                       "command": "python benchmarks/bnn_collapse.py " + " ".join(argv or sys.argv[1:])})
+            print(
+                f"| {r['lr']:g} | {s['step']} | {fl} | {100 * s['tau_ge0']:.1f} % | {s['latent_abs_mean']:.4f} | "
+                f"{s['distinct']:.3f} | {s['bit_balance']:.3f} | {s['val_fpr95']:.1f} |"
+            )
+    write_json(
+        a.out,
+        {
+            "runs": runs,
+            "machine": machine_description(),
+            "data": a.data,
+            "command": "python benchmarks/bnn_collapse.py " + " ".join(argv or sys.argv[1:]),
+        },
+    )
     return 0
 
 

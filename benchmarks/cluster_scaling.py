@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     n_img = a.images
     n_pairs_patches = None
     rows = []
-    quiet = (lambda *x: None)
+    quiet = lambda *x: None
     with tempfile.TemporaryDirectory() as td:
         td = Path(td)
         conf = RenderConf(size=a.size)
@@ -65,32 +65,40 @@ def main(argv=None) -> int:
         def stage_runs(label, client):
             out = {}
             t = time.perf_counter()
-            render_scene("bennu", td / f"scene_{label}", n_img, seed=11, conf=conf, workers=1, progress=False,
-                         cluster=client)
+            render_scene("bennu", td / f"scene_{label}", n_img, seed=11, conf=conf, workers=1, progress=False, cluster=client)
             out["render"] = time.perf_counter() - t
             t = time.perf_counter()
-            st = make_patches([td / "scene_serial"], td / f"p_{label}.h5", workers=1, progress=False, log=quiet,
-                              cluster=client)
+            st = make_patches([td / "scene_serial"], td / f"p_{label}.h5", workers=1, progress=False, log=quiet, cluster=client)
             out["make-patches"] = time.perf_counter() - t
             t = time.perf_counter()
-            ev = evaluate_stereo([td / "scene_serial"], ["sift"], (1000,), out_dir=td / f"ev_{label}", conf=sconf,
-                                 cluster=client)
+            ev = evaluate_stereo([td / "scene_serial"], ["sift"], (1000,), out_dir=td / f"ev_{label}", conf=sconf, cluster=client)
             out["eval stereo"] = time.perf_counter() - t
             return out, st, ev
 
         serial, st, ev = stage_runs("serial", None)
         n_pairs_patches = st["pairs"]
         n_pairs_eval = ev["results"][0]["n_pairs"]
-        tasks = {"render": n_img,
-                 "make-patches": 2 * n_img + -(-n_pairs_patches // 32),  # detect + cut per image, 32 pairs a task
-                 "eval stereo": n_img + -(-n_pairs_eval // 16)}
+        tasks = {
+            "render": n_img,
+            "make-patches": 2 * n_img + -(-n_pairs_patches // 32),  # detect + cut per image, 32 pairs a task
+            "eval stereo": n_img + -(-n_pairs_eval // 16),
+        }
         for stage, sec in serial.items():
-            rows.append({"stage": stage, "workers": "serial", "tasks": tasks[stage], "seconds": round(sec, 2),
-                         "tasks_per_s": round(tasks[stage] / sec, 2), "equal": True})
+            rows.append(
+                {
+                    "stage": stage,
+                    "workers": "serial",
+                    "tasks": tasks[stage],
+                    "seconds": round(sec, 2),
+                    "tasks_per_s": round(tasks[stage] / sec, 2),
+                    "equal": True,
+                }
+            )
         for w in [int(x) for x in a.workers.split(",") if x]:
             t = time.perf_counter()
-            cl = distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                          silence_logs=50)
+            cl = distributed.LocalCluster(
+                n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50
+            )
             client = distributed.Client(cl)
             startup = time.perf_counter() - t
             try:
@@ -98,22 +106,39 @@ def main(argv=None) -> int:
             finally:
                 client.close()
                 cl.close()
-            equal = {"render": _same_tree(td / "scene_serial", td / f"scene_local{w}"),
-                     "make-patches": _same_h5(td / "p_serial.h5", td / f"p_local{w}.h5"),
-                     "eval stereo": ev_c["results"] == ev["results"]}
+            equal = {
+                "render": _same_tree(td / "scene_serial", td / f"scene_local{w}"),
+                "make-patches": _same_h5(td / "p_serial.h5", td / f"p_local{w}.h5"),
+                "eval stereo": ev_c["results"] == ev["results"],
+            }
             for stage, sec in res.items():
-                rows.append({"stage": stage, "workers": w, "tasks": tasks[stage], "seconds": round(sec, 2),
-                             "tasks_per_s": round(tasks[stage] / sec, 2),
-                             "speedup_vs_serial": round(serial[stage] / sec, 2), "equal": equal[stage],
-                             "cluster_startup_s": round(startup, 2)})
+                rows.append(
+                    {
+                        "stage": stage,
+                        "workers": w,
+                        "tasks": tasks[stage],
+                        "seconds": round(sec, 2),
+                        "tasks_per_s": round(tasks[stage] / sec, 2),
+                        "speedup_vs_serial": round(serial[stage] / sec, 2),
+                        "equal": equal[stage],
+                        "cluster_startup_s": round(startup, 2),
+                    }
+                )
             print(f"local:{w}: " + ", ".join(f"{k} {v:.1f} s" for k, v in res.items()), flush=True)
     md = ["| stage | workers | tasks | seconds | tasks/s | × serial | equal to serial |", "|---|---|---:|---:|---:|---:|---|"]
     for r in rows:
-        md.append(f"| {r['stage']} | {r['workers']} | {r['tasks']} | {r['seconds']} | {r['tasks_per_s']} | "
-                  f"{r.get('speedup_vs_serial', 1.0)} | {'yes' if r['equal'] else 'NO'} |")
-    res = {"rows": rows, "images": n_img, "size": a.size, "pairs_make_patches": n_pairs_patches,
-           "machine": machine_description(),
-           "command": "python benchmarks/cluster_scaling.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+        md.append(
+            f"| {r['stage']} | {r['workers']} | {r['tasks']} | {r['seconds']} | {r['tasks_per_s']} | "
+            f"{r.get('speedup_vs_serial', 1.0)} | {'yes' if r['equal'] else 'NO'} |"
+        )
+    res = {
+        "rows": rows,
+        "images": n_img,
+        "size": a.size,
+        "pairs_make_patches": n_pairs_patches,
+        "machine": machine_description(),
+        "command": "python benchmarks/cluster_scaling.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
     write_json(a.out, res)
     a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))

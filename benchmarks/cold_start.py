@@ -47,8 +47,10 @@ def main() -> None:
 
     f = [str(p) for p in tag_frames()[:2]]
     exe = [sys.executable, "-m", "didymosnet"]
-    cases = {f"match-images {feat}": [*exe, "match-images", *f, "--features", feat]
-             for feat in ("sift", "fast+didymosnet_pm", "fast+didymosnet_pmp", "dog+didymosnet")}
+    cases = {
+        f"match-images {feat}": [*exe, "match-images", *f, "--features", feat]
+        for feat in ("sift", "fast+didymosnet_pm", "fast+didymosnet_pmp", "dog+didymosnet")
+    }
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cases["demo --fast --no-render"] = [*exe, "demo", "--fast", "--no-render", "--quiet", "--out", f"{tmp}/demo"]
@@ -60,8 +62,7 @@ def main() -> None:
             print(f"{name:38s} first {first:6.2f} s   second {statistics.median(warm):6.2f} s")
     by = {r["command"]: r for r in rows}
     ratio = {k: by[k]["second_s"] / by["match-images sift"]["second_s"] for k in by if k.startswith("match-images")}
-    write_json(a.out, {"machine": machine_description(), "cpu_count": os.cpu_count(), "rows": rows,
-                       "second_run_vs_sift": ratio})
+    write_json(a.out, {"machine": machine_description(), "cpu_count": os.cpu_count(), "rows": rows, "second_run_vs_sift": ratio})
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ SHAPES = [(1024, 9, 32), (256, 18, 64), (64, 36, 128)]  # (P, kw32, C_out): conv
 def _four_channel(rows, wt, P, kw, cout, acc, z):
     """The engine's previous GEMM: four output channels per pass, accumulators in memory."""
     for co in range(0, cout, 4):
-        acc[:4 * P] = 0
+        acc[: 4 * P] = 0
         w0 = co * kw
         for w in range(kw):
             v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
@@ -86,7 +86,7 @@ def gemm_u32(rows, wt, P, kw, cout, acc, z):
 def gemm_u64(rows, wt, P, kw, cout, acc, z):
     K.wide_vectors()
     for co in range(0, cout, 4):
-        acc[:4 * P] = 0
+        acc[: 4 * P] = 0
         w0 = co * kw
         for w in range(kw):
             v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
@@ -107,7 +107,7 @@ def gemm_u32_tiled(rows, wt, P, kw, cout, acc, z):
     for p0 in range(0, P, 256):
         tp = min(256, P - p0)
         for co in range(0, cout, 4):
-            acc[:4 * tp] = 0
+            acc[: 4 * tp] = 0
             w0 = co * kw
             for w in range(kw):
                 v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
@@ -212,7 +212,7 @@ def _aligned(a: np.ndarray) -> np.ndarray:
     """A copy of ``a`` whose data start on a 64-byte boundary."""
     buf = np.empty(a.nbytes + 64, np.uint8)
     off = -buf.ctypes.data % 64
-    out = buf[off:off + a.nbytes].view(a.dtype)
+    out = buf[off : off + a.nbytes].view(a.dtype)
     out[:] = a
     return out
 
@@ -230,15 +230,21 @@ def run(repeats: int = 5) -> dict:
 
     numba.set_num_threads(1)
     rng = np.random.default_rng(0)
-    gemms = {"tile": gemm_tile, "u32": gemm_u32, "u32_256": gemm_u32_256, "u64": gemm_u64,
-             "u32_tiled": gemm_u32_tiled, "u32_regblk": gemm_u32_regblk}
+    gemms = {
+        "tile": gemm_tile,
+        "u32": gemm_u32,
+        "u32_256": gemm_u32_256,
+        "u64": gemm_u64,
+        "u32_tiled": gemm_u32_tiled,
+        "u32_regblk": gemm_u32_regblk,
+    }
     gemm_rows = []
     for P, kw, cout in SHAPES:
-        r32 = _aligned(rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32))
-        w32 = rng.integers(0, 2 ** 32, kw * cout, dtype=np.uint64).astype(np.uint32)
+        r32 = _aligned(rng.integers(0, 2**32, P * kw, dtype=np.uint64).astype(np.uint32))
+        w32 = rng.integers(0, 2**32, kw * cout, dtype=np.uint64).astype(np.uint32)
         kw64 = (kw + 1) // 2
-        r64 = _aligned(rng.integers(0, 2 ** 63, P * kw64, dtype=np.uint64))
-        w64 = rng.integers(0, 2 ** 63, kw64 * cout, dtype=np.uint64)
+        r64 = _aligned(rng.integers(0, 2**63, P * kw64, dtype=np.uint64))
+        w64 = rng.integers(0, 2**63, kw64 * cout, dtype=np.uint64)
         args = {}
         for name, fn in gemms.items():
             wide = name == "u64"
@@ -273,8 +279,7 @@ def run(repeats: int = 5) -> dict:
             ts["vector"].append(_time(_sum_vector, (x, 32, n, lev, a), 300))
             ts["scalar"].append(_time(_sum_scalar, (x, 32, n, lev, b), 300))
         v, s = statistics.median(ts["vector"]), statistics.median(ts["scalar"])
-        sum_rows.append({"channels": 32, "n": n, "vector_us": round(v, 2), "scalar_us": round(s, 2),
-                         "speedup": round(s / v, 2)})
+        sum_rows.append({"channels": 32, "n": n, "vector_us": round(v, 2), "scalar_us": round(s, 2), "speedup": round(s / v, 2)})
     frn_rows = []
     for C, n in ((64, 256), (128, 64), (128, 16), (128, 4)):
         z = (rng.standard_normal(C * n) * 20).astype(np.float32)
@@ -289,10 +294,18 @@ def run(repeats: int = 5) -> dict:
             ts["per_channel"].append(_time(_rsqrt_per_channel, (z, C, n, eps, lev, a), 1000))
             ts["multi"].append(_time(K._frn_rsqrt_multi, (z, C, n, eps, b, part), 1000))
         pc, mu = statistics.median(ts["per_channel"]), statistics.median(ts["multi"])
-        frn_rows.append({"channels": C, "n": n, "per_channel_us": round(pc, 2), "multi_us": round(mu, 2),
-                         "speedup": round(pc / mu, 2)})
-    return {"gemm_variants": list(gemms), "gemm": gemm_rows, "sum": sum_rows, "frn_rsqrt": frn_rows, "threads": 1,
-            "repeats": repeats, "machine": machine_description()}
+        frn_rows.append(
+            {"channels": C, "n": n, "per_channel_us": round(pc, 2), "multi_us": round(mu, 2), "speedup": round(pc / mu, 2)}
+        )
+    return {
+        "gemm_variants": list(gemms),
+        "gemm": gemm_rows,
+        "sum": sum_rows,
+        "frn_rsqrt": frn_rows,
+        "threads": 1,
+        "repeats": repeats,
+        "machine": machine_description(),
+    }
 
 
 def main() -> None:
@@ -302,13 +315,17 @@ def main() -> None:
     a = ap.parse_args()
     res = run(a.repeats)
     for r in res["gemm"]:
-        print(f"P={r['P']:5d} kw={r['kw32']:2d} cout={r['cout']:3d}  " + "  ".join(
-            f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in res["gemm_variants"]))
+        print(
+            f"P={r['P']:5d} kw={r['kw32']:2d} cout={r['cout']:3d}  "
+            + "  ".join(f"{k} {r[k]['us']:7.2f} us ({r[k]['gmacs']:5.1f} G/s)" for k in res["gemm_variants"])
+        )
     for r in res["sum"]:
         print(f"sum 32×{r['n']:4d}: vector {r['vector_us']:.2f} us, scalar {r['scalar_us']:.2f} us ({r['speedup']}×)")
     for r in res["frn_rsqrt"]:
-        print(f"FRN rsqrt {r['channels']}×{r['n']:3d}: per channel {r['per_channel_us']:.2f} us, "
-              f"multi {r['multi_us']:.2f} us ({r['speedup']}×)")
+        print(
+            f"FRN rsqrt {r['channels']}×{r['n']:3d}: per channel {r['per_channel_us']:.2f} us, "
+            f"multi {r['multi_us']:.2f} us ({r['speedup']}×)"
+        )
     write_json(a.json, res)
 
 

@@ -38,8 +38,14 @@ def profile(name: str, repeats: int) -> dict:
     total = sum(r["us"] for r in layers)
     gemm = sum(r.get("gemm_us", 0.0) for r in layers)
     macs = sum(r.get("binary_macs", 0) for r in layers)
-    return {"model": name, "layers": layers, "trunk_us": round(total, 1), "gemm_us": round(gemm, 1),
-            "gemm_gmacs": round(macs / gemm / 1e3, 1), "describe_ms_per_desc": round(statistics.median(ts), 4)}
+    return {
+        "model": name,
+        "layers": layers,
+        "trunk_us": round(total, 1),
+        "gemm_us": round(gemm, 1),
+        "gemm_gmacs": round(macs / gemm / 1e3, 1),
+        "describe_ms_per_desc": round(statistics.median(ts), 4),
+    }
 
 
 def main() -> None:
@@ -48,14 +54,17 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--json", type=Path, default=Path("benchmarks/results/engine_profile.json"))
     a = ap.parse_args()
-    res = {"models": [profile(m, a.repeats) for m in a.models.split(",")], "threads": 1,
-           "machine": machine_description()}
+    res = {"models": [profile(m, a.repeats) for m in a.models.split(",")], "threads": 1, "machine": machine_description()}
     for m in res["models"]:
-        print(f"{m['model']}: trunk {m['trunk_us']} us (GEMM {m['gemm_us']} us, {m['gemm_gmacs']} G MAC/s), "
-              f"describe {m['describe_ms_per_desc']} ms/desc")
+        print(
+            f"{m['model']}: trunk {m['trunk_us']} us (GEMM {m['gemm_us']} us, {m['gemm_gmacs']} G MAC/s), "
+            f"describe {m['describe_ms_per_desc']} ms/desc"
+        )
         for r in m["layers"]:
-            print(f"  {r['layer']:42s} {r['us']:8.2f} us" + (f"  GEMM {r['gemm_us']:7.2f} us {r['gemm_gmacs']:6.1f} G/s"
-                                                            if "gemm_us" in r else ""))
+            print(
+                f"  {r['layer']:42s} {r['us']:8.2f} us"
+                + (f"  GEMM {r['gemm_us']:7.2f} us {r['gemm_gmacs']:6.1f} G/s" if "gemm_us" in r else "")
+            )
     write_json(a.json, res)
 
 

@@ -57,17 +57,23 @@ def run_target(target: str, tests: bool) -> dict:
         env["NUMBA_CPU_FEATURES"] = ""
     with tempfile.TemporaryDirectory() as cache:
         env["NUMBA_CACHE_DIR"] = cache
-        r = subprocess.run([sys.executable, "-c", CHILD % {"models": MODELS}], env=env, capture_output=True,
-                           text=True, timeout=1800)
+        r = subprocess.run(
+            [sys.executable, "-c", CHILD % {"models": MODELS}], env=env, capture_output=True, text=True, timeout=1800
+        )
         line = [x for x in r.stdout.splitlines() if x.startswith("RESULT ")]
         if r.returncode or not line:
             return {"target": target, "error": (r.stderr or r.stdout)[-800:]}
         res = json.loads(line[0][7:])
         res["requested"] = target
         if tests:
-            t = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                                str(ROOT / "tests/test_engine_kernels.py")], env=env, capture_output=True, text=True,
-                               timeout=3600, cwd=ROOT)
+            t = subprocess.run(
+                [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(ROOT / "tests/test_engine_kernels.py")],
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=3600,
+                cwd=ROOT,
+            )
             res["kernel_tests"] = t.stdout.strip().splitlines()[-1] if t.stdout.strip() else t.stderr[-300:]
             res["kernel_tests_rc"] = t.returncode
     return res
@@ -92,8 +98,10 @@ def main() -> None:
             print(f"{r['target']}: FAILED {r['error'][-200:]}")
             continue
         cells = ", ".join(f"{m} {v['ms_per_desc']:.3f} ms" for m, v in r["models"].items())
-        print(f"{r['requested']:>8} ({r['target']['cpu_name']}, {r['target']['popcount']}): {cells}"
-              + (f"; kernel tests: {r.get('kernel_tests')}" if a.tests else ""))
+        print(
+            f"{r['requested']:>8} ({r['target']['cpu_name']}, {r['target']['popcount']}): {cells}"
+            + (f"; kernel tests: {r.get('kernel_tests')}" if a.tests else "")
+        )
     print(f"same bits on every target: {same}")
 
 

@@ -41,7 +41,7 @@ from didymosnet.metrics import fpr95  # noqa: E402
 from didymosnet.patches import PatchDataset  # noqa: E402
 
 RECALLS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.99)
-DARK_LEVEL = 4        # grey level counted as near-black (shadow or space)
+DARK_LEVEL = 4  # grey level counted as near-black (shadow or space)
 DARK_FRACTION = 0.10  # a patch is "dark" above this share of near-black pixels
 CURVE_RECALLS = np.linspace(0.3, 0.995, 60)  # the x axis of fpr_tail.png
 
@@ -69,11 +69,13 @@ def body_report(ds, models, n_pairs: int, seed: int) -> tuple[dict, dict]:
         h = hardness(d, lab)
         hard[m.name] = h
         top5 = h >= np.quantile(h, 0.95)
-        rows[m.name] = {"fpr_at": {f"{r:.2f}": round(100 * fpr95(d, lab, recall=r), 2) for r in RECALLS},
-                        "dark_share_hard": round(float(dark[top5].mean()), 3),
-                        "dark_share_all": round(float(dark.mean()), 3),
-                        "fpr95_without_dark": round(100 * fpr95(d[~dark_pair], lab[~dark_pair]), 2),
-                        "weights_sha": m.weights_sha}
+        rows[m.name] = {
+            "fpr_at": {f"{r:.2f}": round(100 * fpr95(d, lab, recall=r), 2) for r in RECALLS},
+            "dark_share_hard": round(float(dark[top5].mean()), 3),
+            "dark_share_all": round(float(dark.mean()), 3),
+            "fpr95_without_dark": round(100 * fpr95(d[~dark_pair], lab[~dark_pair]), 2),
+            "weights_sha": m.weights_sha,
+        }
         rows[m.name]["curve"] = [round(100 * fpr95(d, lab, recall=r), 3) for r in CURVE_RECALLS]
     if "sift" in hard:
         s10 = hard["sift"] >= np.quantile(hard["sift"], 0.90)
@@ -118,18 +120,25 @@ def plot_hardest(path: Path, ds, arrays: dict, name: str, body: str, n: int = 24
         for s, p in enumerate((arrays["pi"][idx], arrays["pj"][idx])):
             ax = axes[r, 2 * c + s]
             ax.imshow(ds[np.array([p])][0], cmap="gray", vmin=0, vmax=255)
-        axes[r, 2 * c].set_title(f"{100 * h[idx]:.0f}%{' dark' if arrays['dark'][idx] else ''}", fontsize=7,
-                                 loc="left")
+        axes[r, 2 * c].set_title(f"{100 * h[idx]:.0f}%{' dark' if arrays['dark'][idx] else ''}", fontsize=7, loc="left")
     for ax in axes.ravel():
         ax.axis("off")
-    _save(plt, fig, path, f"{body}: the {n} hardest matching pairs for {name}\n"
-                          "% = share of non-matching pairs closer; dark = a patch > 10 % near-black")
+    _save(
+        plt,
+        fig,
+        path,
+        f"{body}: the {n} hardest matching pairs for {name}\n"
+        "% = share of non-matching pairs closer; dark = a patch > 10 % near-black",
+    )
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=os.environ.get("DATA", "/work/data/didymosnet"),
-                    help="folder with <body>_sift.h5 (default $DATA or /work/data/didymosnet)")
+    ap.add_argument(
+        "--data",
+        default=os.environ.get("DATA", "/work/data/didymosnet"),
+        help="folder with <body>_sift.h5 (default $DATA or /work/data/didymosnet)",
+    )
     ap.add_argument("--bodies", default="67p,eros,itokawa,phobos", help="held-out bodies (comma list)")
     ap.add_argument("--models", default="sift,hynet,didymosnet", help="comma list; sift first")
     ap.add_argument("--weights-dir", default=None, help="DIR/<model>.pt (default: the shipped weights)")
@@ -146,9 +155,19 @@ def main(argv=None) -> dict:
     own = [f"{m.name} on {m.train_body}" for m in models if m.train_body in a.bodies.split(",")]
     if own:
         ap.error(f"not a held-out body: {', '.join(own)} (its training body)")
-    res = {"config": {"data": str(a.data), "models": a.models, "n_pairs": a.n_pairs, "seed": a.seed,
-                      "recalls": RECALLS, "dark_level": DARK_LEVEL, "dark_fraction": DARK_FRACTION},
-           "machine": machine(), "bodies": {}}
+    res = {
+        "config": {
+            "data": str(a.data),
+            "models": a.models,
+            "n_pairs": a.n_pairs,
+            "seed": a.seed,
+            "recalls": RECALLS,
+            "dark_level": DARK_LEVEL,
+            "dark_fraction": DARK_FRACTION,
+        },
+        "machine": machine(),
+        "bodies": {},
+    }
     t0 = time.perf_counter()
     mosaic_done = False
     for f in files:
@@ -156,9 +175,13 @@ def main(argv=None) -> dict:
             body = f.name.split("_")[0]
             res["bodies"][body], arrays = body_report(ds, models, a.n_pairs, a.seed)
             for name, row in res["bodies"][body]["rows"].items():
-                print(f"{body:8s} {name:12s} " + "  ".join(f"@{k}: {v:6.2f}" for k, v in row["fpr_at"].items())
-                      + f"  dark hard/all {row['dark_share_hard']:.2f}/{row['dark_share_all']:.2f}"
-                      f"  FPR95 without dark {row['fpr95_without_dark']:.2f}", flush=True)
+                print(
+                    f"{body:8s} {name:12s} "
+                    + "  ".join(f"@{k}: {v:6.2f}" for k, v in row["fpr_at"].items())
+                    + f"  dark hard/all {row['dark_share_hard']:.2f}/{row['dark_share_all']:.2f}"
+                    f"  FPR95 without dark {row['fpr95_without_dark']:.2f}",
+                    flush=True,
+                )
             if not mosaic_done and len(models) > 1:
                 name = "didymosnet" if "didymosnet" in arrays["hard"] else models[1].name
                 plot_hardest(a.figures / "fpr_tail_hardest.png", ds, arrays, name, body)

@@ -38,6 +38,7 @@ def main(argv=None) -> int:
         raise SystemExit(f"fuzz: unknown loaders {sorted(bad)} or a non-positive --minutes/--batch")
     try:
         import atheris  # noqa: F401
+
         engine = "atheris available (not wired in; seeded mutations used)"
     except ImportError:
         engine = "seeded random + structure-aware mutations (atheris not installed)"
@@ -61,14 +62,22 @@ def main(argv=None) -> int:
 
                 shutil.rmtree(d, ignore_errors=True)
             rnd += 1
-            print(f"round {rnd}: {sum(t['inputs'] for t in totals.values())} inputs, {len(findings)} findings",
-                  flush=True)
+            print(f"round {rnd}: {sum(t['inputs'] for t in totals.values())} inputs, {len(findings)} findings", flush=True)
     print("| loader | inputs | ok | UserError | foreign | crash | hang |\n|---|---:|---:|---:|---:|---:|---:|")
     for ld, t in totals.items():
         print(f"| {ld} | {t['inputs']} | {t['ok']} | {t['user']} | {t['foreign']} | {t['crash']} | {t['hang']} |")
-    write_json(a.out, {"minutes": a.minutes, "rounds": rnd, "engine": engine, "totals": totals,
-                       "findings": findings, "machine": machine_description(),
-                       "command": "python benchmarks/fuzz.py " + " ".join(argv or sys.argv[1:])})
+    write_json(
+        a.out,
+        {
+            "minutes": a.minutes,
+            "rounds": rnd,
+            "engine": engine,
+            "totals": totals,
+            "findings": findings,
+            "machine": machine_description(),
+            "command": "python benchmarks/fuzz.py " + " ".join(argv or sys.argv[1:]),
+        },
+    )
     return 0
 
 

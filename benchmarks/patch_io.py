@@ -46,9 +46,17 @@ def synthetic_file(path: Path, n: int, seed: int = 0) -> None:
         for i0 in range(0, m, 50000):
             sl = slice(i0, min(m, i0 + 50000))
             k = sl.stop - sl.start
-            w.add_patches(rng.integers(0, 256, (k, 32, 32), dtype=np.uint8), track=track[sl],
-                          image_index=rng.integers(0, n_img, k), scene=np.zeros(k), image_id=np.zeros(k),
-                          xy=np.zeros((k, 2)), scale=np.ones(k), angle=np.zeros(k), gsd=np.ones(k))
+            w.add_patches(
+                rng.integers(0, 256, (k, 32, 32), dtype=np.uint8),
+                track=track[sl],
+                image_index=rng.integers(0, n_img, k),
+                scene=np.zeros(k),
+                image_id=np.zeros(k),
+                xy=np.zeros((k, 2)),
+                scale=np.ones(k),
+                angle=np.zeros(k),
+                gsd=np.ones(k),
+            )
         w.add_edges(a=np.zeros(0), b=np.zeros(0), residual=np.zeros(0), perspective=np.zeros(0))
         f.attrs.update(format=FORMAT, version=FORMAT_VERSION, complete=True, config="{}", stats="{}")
 
@@ -69,8 +77,7 @@ def _rate(fn, seconds=3.0):
 
 
 def measure(path: Path, batch_pairs: int, label: str) -> dict:
-    res = {"file": label, "file_mb": round(os.path.getsize(path) / 2**20, 1),
-           "batch_patches": 2 * batch_pairs}
+    res = {"file": label, "file_mb": round(os.path.getsize(path) / 2**20, 1), "batch_patches": 2 * batch_pairs}
     t = time.perf_counter()
     ds = PatchDataset(path)
     res["load_seconds"] = round(time.perf_counter() - t, 3)
@@ -124,9 +131,13 @@ def main(argv=None):
     ap.add_argument("--batch-pairs", type=int, default=512)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "patch_io.json")
     args = ap.parse_args(argv)
-    out = {"machine": f"{platform.machine()}, {os.cpu_count()} cpus", "python": platform.python_version(),
-           "command": "python benchmarks/patch_io.py " + " ".join(f"--file {f}" for f in args.file),
-           "training_step_consumes_patches_per_s": "600-2000 (CPU)", "results": []}
+    out = {
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus",
+        "python": platform.python_version(),
+        "command": "python benchmarks/patch_io.py " + " ".join(f"--file {f}" for f in args.file),
+        "training_step_consumes_patches_per_s": "600-2000 (CPU)",
+        "results": [],
+    }
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "synthetic.h5"
         synthetic_file(path, args.patches)

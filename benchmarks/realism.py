@@ -51,8 +51,7 @@ def rendered_images(body: str, scene_dir, n: int, size: int, seed: int, work: Pa
         render_scene(body, scene_dir, n, seed=seed, conf=RenderConf(size=size), progress=False)
     sc = load_scene(scene_dir)
     ids = list(sc.image_ids)[:n]
-    return [to_uint8(sc.load_image(i)) for i in ids], [sc.load_mask(i).astype(np.uint8) * 255 for i in ids], \
-        str(scene_dir)
+    return [to_uint8(sc.load_image(i)) for i in ids], [sc.load_mask(i).astype(np.uint8) * 255 for i in ids], str(scene_dir)
 
 
 def figure(data: dict, out: Path) -> None:
@@ -67,9 +66,14 @@ def figure(data: dict, out: Path) -> None:
     fig, axes = plt.subplots(len(bodies), 5, figsize=(15, 3.2 * len(bodies)), squeeze=False)
     for r, b in enumerate(bodies):
         d = data[b]
-        for c, (img, title) in enumerate([(d["real"][0], f"{b}: real"), (d["real"][-1], f"{b}: real"),
-                                          (d["rend"][0], f"{b}: rendered"), (d["rend"][len(d["rend"]) // 2],
-                                                                              f"{b}: rendered")]):
+        for c, (img, title) in enumerate(
+            [
+                (d["real"][0], f"{b}: real"),
+                (d["real"][-1], f"{b}: real"),
+                (d["rend"][0], f"{b}: rendered"),
+                (d["rend"][len(d["rend"]) // 2], f"{b}: rendered"),
+            ]
+        ):
             ax = axes[r, c]
             ax.imshow(img, cmap="gray", vmin=0, vmax=255)
             ax.set_title(title, fontsize=9)
@@ -94,9 +98,11 @@ def figure(data: dict, out: Path) -> None:
         rng = np.random.default_rng(0)
         pr = d["real_patches"][rng.choice(len(d["real_patches"]), 32, replace=False)]
         pe = d["rend_patches"][rng.choice(len(d["rend_patches"]), 32, replace=False)]
-        grid = np.vstack([np.hstack(list(pr[i * 8:(i + 1) * 8])) for i in range(4)]
-                         + [np.full((4, 256), 255, np.uint8)]
-                         + [np.hstack(list(pe[i * 8:(i + 1) * 8])) for i in range(4)])
+        grid = np.vstack(
+            [np.hstack(list(pr[i * 8 : (i + 1) * 8])) for i in range(4)]
+            + [np.full((4, 256), 255, np.uint8)]
+            + [np.hstack(list(pe[i * 8 : (i + 1) * 8])) for i in range(4)]
+        )
         axes[0, c].imshow(grid, cmap="gray", vmin=0, vmax=255)
         axes[0, c].set_title(f"{b}: real patches (top 4 rows), rendered (bottom 4)", fontsize=9)
         axes[0, c].axis("off")
@@ -128,15 +134,30 @@ def main(argv=None) -> int:
             pe = keypoint_patches(rend, 600, emask)
             g = domain_gap(pr, pe, seed=a.seed)
             top = sorted(g["smd_rendered_minus_real"].items(), key=lambda kv: -abs(kv[1]))[:5]
-            rows.append({"body": b, "real": rsrc, "rendered": esrc, "real_patches": len(pr),
-                         "rendered_patches": len(pe), **g, "largest_differences": top})
+            rows.append(
+                {
+                    "body": b,
+                    "real": rsrc,
+                    "rendered": esrc,
+                    "real_patches": len(pr),
+                    "rendered_patches": len(pe),
+                    **g,
+                    "largest_differences": top,
+                }
+            )
             data[b] = {"real": real, "rend": rend, "real_patches": pr, "rend_patches": pe, "accuracy": g["accuracy"]}
-            print(f"{b}: domain classifier {g['accuracy']:.1f} % ({g['n_per_class']} patches a class); largest "
-                  "standardised differences (rendered − real): " + ", ".join(f"{k} {v:+.2f}" for k, v in top),
-                  flush=True)
+            print(
+                f"{b}: domain classifier {g['accuracy']:.1f} % ({g['n_per_class']} patches a class); largest "
+                "standardised differences (rendered − real): " + ", ".join(f"{k} {v:+.2f}" for k, v in top),
+                flush=True,
+            )
         figure(data, a.figure)
-    res = {"rows": rows, "machine": machine_description(), "figure": str(a.figure),
-           "command": "python benchmarks/realism.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+    res = {
+        "rows": rows,
+        "machine": machine_description(),
+        "figure": str(a.figure),
+        "command": "python benchmarks/realism.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
     write_json(a.out, res)
     print(f"wrote {a.out} and {a.figure}")
     return 0

@@ -47,25 +47,33 @@ def main():
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--n-consistency", type=int, default=20)
     ap.add_argument("--consistency-bodies", default="bennu,itokawa,eros,67p,phobos")
-    ap.add_argument("--no-detail-reference", action="store_true",
-                    help="also measure the same views rendered on the plain mesh (no relief)")
+    ap.add_argument(
+        "--no-detail-reference", action="store_true", help="also measure the same views rendered on the plain mesh (no relief)"
+    )
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "render_speed.json")
     a = ap.parse_args()
-    res = dict(machine=dict(cpu=cpu_model(), cores=len(os.sched_getaffinity(0)), workers=default_workers()),
-               speed={}, consistency={})
+    res = dict(
+        machine=dict(cpu=cpu_model(), cores=len(os.sched_getaffinity(0)), workers=default_workers()), speed={}, consistency={}
+    )
     with tempfile.TemporaryDirectory() as tmp:
         render_scene("bennu", Path(tmp) / "warm", 2, seed=0, conf=RenderConf(size=32), progress=False)
         for body in a.bodies.split(","):
             t, c = time.perf_counter(), cpu_s()
-            render_scene(body, Path(tmp) / f"speed_{body}", a.n_speed, seed=0, conf=RenderConf(size=a.size),
-                         progress=False)
+            render_scene(body, Path(tmp) / f"speed_{body}", a.n_speed, seed=0, conf=RenderConf(size=a.size), progress=False)
             dt, dc = time.perf_counter() - t, cpu_s() - c
             s = load_scene(Path(tmp) / f"speed_{body}")
             vis = sum(float(v["visible_fraction"]) for v in s.meta["images"].values()) / a.n_speed
-            res["speed"][body] = dict(size=a.size, n_images=a.n_speed, wall_s=round(dt, 2),
-                                      s_per_image=round(dt / a.n_speed, 2), cpu_s_per_image=round(dc / a.n_speed, 2),
-                                      mean_visible_fraction=round(vis, 3), shadows=True, detail=True,
-                                      load_avg_1min=os.getloadavg()[0])
+            res["speed"][body] = dict(
+                size=a.size,
+                n_images=a.n_speed,
+                wall_s=round(dt, 2),
+                s_per_image=round(dt / a.n_speed, 2),
+                cpu_s_per_image=round(dc / a.n_speed, 2),
+                mean_visible_fraction=round(vis, 3),
+                shadows=True,
+                detail=True,
+                load_avg_1min=os.getloadavg()[0],
+            )
             print(body, res["speed"][body], flush=True)
         tot_p = tot_ok = tot_occ = 0
         for body in a.consistency_bodies.split(","):
@@ -80,12 +88,12 @@ def main():
             tot_occ += c["occluded"]
             if a.no_detail_reference:  # same views on the plain mesh: occlusion by the real shape itself
                 ref = Path(tmp) / f"plain_{body}"
-                render_scene(body, ref, a.n_consistency, seed=0, conf=RenderConf(size=256, detail=False),
-                             progress=False)
+                render_scene(body, ref, a.n_consistency, seed=0, conf=RenderConf(size=256, detail=False), progress=False)
                 c["plain_mesh"] = scene_consistency(load_scene(ref))
             print(body, c, flush=True)
-        res["consistency"]["all_bodies"] = dict(fraction=tot_ok / max(tot_p, 1),
-                                                fraction_unoccluded=tot_ok / max(tot_p - tot_occ, 1))
+        res["consistency"]["all_bodies"] = dict(
+            fraction=tot_ok / max(tot_p, 1), fraction_unoccluded=tot_ok / max(tot_p - tot_occ, 1)
+        )
     res["command"] = "python benchmarks/render_speed.py"
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(res, indent=1) + "\n")

@@ -62,10 +62,27 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path, image
 
     t0 = time.perf_counter()
     feats, mats, db = work / "feats.h5", work / "matches.h5", work / "db.db"
-    extract_features([images], feats, feature=feature, n_features=n_features, weights=weights, overwrite=True,
-                     progress=False, mask=None if mask == "none" else mask, log=lambda m: None)
-    match_features(feats, mats, exhaustive=True, verify_method="fundamental", ransac_px=5.0, overwrite=True,
-                   progress=False, log=lambda m: None)
+    extract_features(
+        [images],
+        feats,
+        feature=feature,
+        n_features=n_features,
+        weights=weights,
+        overwrite=True,
+        progress=False,
+        mask=None if mask == "none" else mask,
+        log=lambda m: None,
+    )
+    match_features(
+        feats,
+        mats,
+        exhaustive=True,
+        verify_method="fundamental",
+        ransac_px=5.0,
+        overwrite=True,
+        progress=False,
+        log=lambda m: None,
+    )
     export_colmap(feats, mats, db, overwrite=True)
     m = read_matches(mats)
     put = [int(v.get("n_putative", 0)) for v in m.values()]
@@ -79,24 +96,35 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path, image
     opts.random_seed = 0
     recs = pycolmap.incremental_mapping(str(db), str(images), str(out), options=opts)
     best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
-    return {"feature": feature, "mask": mask, "n_features": n_features, "pairs": len(m),
-            "mean_putative": float(np.mean(put)) if put else 0.0, "mean_inliers": float(np.mean(inl)) if inl else 0.0,
-            "registered": 0 if best is None else int(best.num_reg_images()),
-            "frames": len(list(images.glob("*.png"))),
-            "points": 0 if best is None else int(best.num_points3D()),
-            "mean_track_length": 0.0 if best is None or best.num_points3D() == 0 else float(best.compute_mean_track_length()),
-            "n_models": len(recs), "wall_s": round(time.perf_counter() - t0, 1)}
+    return {
+        "feature": feature,
+        "mask": mask,
+        "n_features": n_features,
+        "pairs": len(m),
+        "mean_putative": float(np.mean(put)) if put else 0.0,
+        "mean_inliers": float(np.mean(inl)) if inl else 0.0,
+        "registered": 0 if best is None else int(best.num_reg_images()),
+        "frames": len(list(images.glob("*.png"))),
+        "points": 0 if best is None else int(best.num_points3D()),
+        "mean_track_length": 0.0 if best is None or best.num_points3D() == 0 else float(best.compute_mean_track_length()),
+        "n_models": len(recs),
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| feature | mask | putative/pair | F-inliers/pair | registered | points | track length |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| feature | mask | putative/pair | F-inliers/pair | registered | points | track length |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
         if "error" in r:
             lines.append(f"| {r['feature']} | {r['mask']} | n/a ({r['error']}) | | | | |")
             continue
-        lines.append(f"| {r['feature']} | {r['mask']} | {r['mean_putative']:.0f} | {r['mean_inliers']:.0f} | "
-                     f"{r['registered']}/{r['frames']} | {r['points']} | {r['mean_track_length']:.2f} |")
+        lines.append(
+            f"| {r['feature']} | {r['mask']} | {r['mean_putative']:.0f} | {r['mean_inliers']:.0f} | "
+            f"{r['registered']}/{r['frames']} | {r['points']} | {r['mean_track_length']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -133,13 +161,16 @@ def main(argv=None) -> int:
             r["frames_set"] = a.frames
             rows.append(r)
             print(table([r]).splitlines()[-1], flush=True)
-    res = {"rows": rows, "machine": machine_description(), "weights_dir": str(a.weights_dir or "shipped"),
-           "command": "python benchmarks/tag_colmap.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+    res = {
+        "rows": rows,
+        "machine": machine_description(),
+        "weights_dir": str(a.weights_dir or "shipped"),
+        "command": "python benchmarks/tag_colmap.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
     write_json(a.out, res)
     md = a.out.with_suffix(".md")
     frames_txt = "10 held-out frames 22, 24, …, 40, 45 pairs" if a.frames == "heldout" else "9 demo frames, 36 pairs"
-    md.write_text(f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']}\n\n"
-                  + table(rows))
+    md.write_text(f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']}\n\n" + table(rows))
     frames_td.cleanup()
     print(f"wrote {md}")
     return 0

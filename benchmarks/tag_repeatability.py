@@ -56,34 +56,65 @@ def main(argv=None) -> int:
             if Hm is not None and int(hin.sum()) >= 30:
                 d, _ = cKDTree(B).query(cv2.perspectiveTransform(A[None], Hm)[0])
                 rep = int((d < 3).sum())
-            rows.append({"a": TAG_HELDOUT_FRAMES[i], "b": TAG_HELDOUT_FRAMES[j], "gap": TAG_HELDOUT_FRAMES[j] -
-                         TAG_HELDOUT_FRAMES[i], "sift_putative": len(mt), "sift_inliers": int(inl.sum()) if inl is not None
-                         else 0, "h_inliers": int(hin.sum()) if hin is not None else 0, "repeatable": rep})
+            rows.append(
+                {
+                    "a": TAG_HELDOUT_FRAMES[i],
+                    "b": TAG_HELDOUT_FRAMES[j],
+                    "gap": TAG_HELDOUT_FRAMES[j] - TAG_HELDOUT_FRAMES[i],
+                    "sift_putative": len(mt),
+                    "sift_inliers": int(inl.sum()) if inl is not None else 0,
+                    "h_inliers": int(hin.sum()) if hin is not None else 0,
+                    "repeatable": rep,
+                }
+            )
     by_gap = {}
     for r in rows:
         by_gap.setdefault(r["gap"], []).append(r)
     summary = []
     for g, rs in sorted(by_gap.items()):
         ok = [r for r in rs if r["repeatable"] is not None]
-        summary.append({"gap": g, "pairs": len(rs), "pairs_with_bound": len(ok),
-                        "sift_inliers": float(np.mean([r["sift_inliers"] for r in rs])),
-                        "repeatable": float(np.mean([r["repeatable"] for r in ok])) if ok else None,
-                        "bound_over_sift": float(np.sum([r["repeatable"] for r in ok]) /
-                                                 max(1, np.sum([r["sift_inliers"] for r in ok]))) if ok else None})
+        summary.append(
+            {
+                "gap": g,
+                "pairs": len(rs),
+                "pairs_with_bound": len(ok),
+                "sift_inliers": float(np.mean([r["sift_inliers"] for r in rs])),
+                "repeatable": float(np.mean([r["repeatable"] for r in ok])) if ok else None,
+                "bound_over_sift": float(np.sum([r["repeatable"] for r in ok]) / max(1, np.sum([r["sift_inliers"] for r in ok])))
+                if ok
+                else None,
+            }
+        )
     ok = [r for r in rows if r["repeatable"] is not None]
-    total = {"pairs": len(rows), "pairs_with_bound": len(ok),
-             "mean_sift_inliers_all_pairs": float(np.mean([r["sift_inliers"] for r in rows])),
-             "bound_over_sift_on_bounded_pairs": float(np.sum([r["repeatable"] for r in ok]) /
-                                                       max(1, np.sum([r["sift_inliers"] for r in ok])))}
-    md = ["| frame gap | pairs | with a bound | SIFT F-inliers | repeatable DoG keypoints (3 px) | bound / SIFT |",
-          "|---:|---:|---:|---:|---:|---:|"]
+    total = {
+        "pairs": len(rows),
+        "pairs_with_bound": len(ok),
+        "mean_sift_inliers_all_pairs": float(np.mean([r["sift_inliers"] for r in rows])),
+        "bound_over_sift_on_bounded_pairs": float(
+            np.sum([r["repeatable"] for r in ok]) / max(1, np.sum([r["sift_inliers"] for r in ok]))
+        ),
+    }
+    md = [
+        "| frame gap | pairs | with a bound | SIFT F-inliers | repeatable DoG keypoints (3 px) | bound / SIFT |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
     for s in summary:
-        md.append(f"| {s['gap']} | {s['pairs']} | {s['pairs_with_bound']} | {s['sift_inliers']:.0f} | "
-                  + (f"{s['repeatable']:.0f} | {s['bound_over_sift']:.2f} |" if s["repeatable"] is not None else "– | – |"))
-    write_json(a.out, {"rows": rows, "by_gap": summary, "total": total, "n_features": a.n_features,
-                       "contrast": a.contrast, "machine": machine_description(),
-                       "command": "python benchmarks/tag_repeatability.py "
-                       + " ".join(argv if argv is not None else sys.argv[1:])})
+        md.append(
+            f"| {s['gap']} | {s['pairs']} | {s['pairs_with_bound']} | {s['sift_inliers']:.0f} | "
+            + (f"{s['repeatable']:.0f} | {s['bound_over_sift']:.2f} |" if s["repeatable"] is not None else "– | – |")
+        )
+    write_json(
+        a.out,
+        {
+            "rows": rows,
+            "by_gap": summary,
+            "total": total,
+            "n_features": a.n_features,
+            "contrast": a.contrast,
+            "machine": machine_description(),
+            "command": "python benchmarks/tag_repeatability.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        },
+    )
     a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     print(total)

@@ -80,12 +80,19 @@ def main() -> None:
     results = []
     for (name, v), ts in times.items():
         med = statistics.median(ts)
-        results.append({"model": name, "variant": v, "threads": args.threads, "batch": args.batch,
-                        "patches_per_s": round(args.batch / med, 1), "step_s_median": round(med, 4),
-                        "warmup_s": round(warm[(name, v)], 1)})
+        results.append(
+            {
+                "model": name,
+                "variant": v,
+                "threads": args.threads,
+                "batch": args.batch,
+                "patches_per_s": round(args.batch / med, 1),
+                "step_s_median": round(med, 4),
+                "warmup_s": round(warm[(name, v)], 1),
+            }
+        )
         print(f"{name:16s} {v:13s} {args.batch / med:8.0f} patches/s  (warm-up {warm[(name, v)]:.0f} s)")
-    out = {"results": results, "machine": machine_description(),
-           "load_avg_1min": os.getloadavg()[0], "torch": torch.__version__}
+    out = {"results": results, "machine": machine_description(), "load_avg_1min": os.getloadavg()[0], "torch": torch.__version__}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(out, indent=2))
 

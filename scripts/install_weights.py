@@ -44,8 +44,7 @@ def install(run: Path, model: str, body: str, config_file: str | None = None) ->
     net = build_model(model)
     meta = load_weights(net, run / "model.pt")
     _check_not_collapsed(run, meta)
-    meta.update(train_body=body, run_dir=str(run),
-                config_file=config_file or f"configs/pretrained/{run.name}.yaml")
+    meta.update(train_body=body, run_dir=str(run), config_file=config_file or f"configs/pretrained/{run.name}.yaml")
     out = save_weights(net.eval(), WDIR / f"{model}.pt", meta=meta)
     if out.stat().st_size > MAX_BYTES:  # HyNet: 5.35 MB in float32
         out = save_weights(net.eval(), out, meta=meta, half=True)
@@ -63,17 +62,28 @@ def budget_record() -> list[dict]:
     for p in sorted(WDIR.glob("*.pt")):
         blob = torch.load(p, map_location="cpu", weights_only=True)
         m = blob["meta"]
-        rows.append({"file": p.name, "model": blob["model"], "bytes": p.stat().st_size,
-                     "sha256": hashlib.sha256(p.read_bytes()).hexdigest(),
-                     "train_body": m.get("train_body"), "train_file": m.get("train_file"),
-                     "train_patches": m.get("train_patches"), "epochs_done": m.get("epochs_done"),
-                     "epochs_planned": m.get("epochs"), "steps": m.get("steps"),
-                     "patches_seen": int(m.get("steps", 0)) * 2 * int(m.get("batch_pairs", 0)),
-                     "wall_s": m.get("wall_s"), "best_val_fpr95": m.get("best_val_fpr95"),
-                     "machine": m.get("machine"), "config_file": m.get("config_file"),
-                     "stored_dtype": m.get("stored_dtype", "float32"),
-                     "threads": json.loads(m.get("config") or "{}").get("train", {}).get("threads"),
-                     "init": _recipe(json.loads(m.get("config") or "{}"))})
+        rows.append(
+            {
+                "file": p.name,
+                "model": blob["model"],
+                "bytes": p.stat().st_size,
+                "sha256": hashlib.sha256(p.read_bytes()).hexdigest(),
+                "train_body": m.get("train_body"),
+                "train_file": m.get("train_file"),
+                "train_patches": m.get("train_patches"),
+                "epochs_done": m.get("epochs_done"),
+                "epochs_planned": m.get("epochs"),
+                "steps": m.get("steps"),
+                "patches_seen": int(m.get("steps", 0)) * 2 * int(m.get("batch_pairs", 0)),
+                "wall_s": m.get("wall_s"),
+                "best_val_fpr95": m.get("best_val_fpr95"),
+                "machine": m.get("machine"),
+                "config_file": m.get("config_file"),
+                "stored_dtype": m.get("stored_dtype", "float32"),
+                "threads": json.loads(m.get("config") or "{}").get("train", {}).get("threads"),
+                "init": _recipe(json.loads(m.get("config") or "{}")),
+            }
+        )
     return rows
 
 
@@ -90,28 +100,40 @@ def _recipe(conf: dict) -> str:
 
 def write_record(rows: list[dict]) -> None:
     (WDIR / "budget.json").write_text(json.dumps(rows, indent=1) + "\n")
-    md = ["# Shipped weights: training budget", "",
-          "Written by `scripts/install_weights.py` from each file's own metadata. Reproduce with",
-          "`bash scripts/build_standard_datasets.sh` (the Bennu patch file) then",
-          "`bash scripts/train_pretrained.sh` and `python scripts/install_weights.py`.",
-          "The paper trains 200 epochs on ~570k patches; these are far smaller CPU budgets.", "",
-          "| file | dtype | trained on | train patches | epochs (best of) | steps | patches seen | wall (h) | "
-          "threads | val FPR95 % | init | config | sha256 |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    md = [
+        "# Shipped weights: training budget",
+        "",
+        "Written by `scripts/install_weights.py` from each file's own metadata. Reproduce with",
+        "`bash scripts/build_standard_datasets.sh` (the Bennu patch file) then",
+        "`bash scripts/train_pretrained.sh` and `python scripts/install_weights.py`.",
+        "The paper trains 200 epochs on ~570k patches; these are far smaller CPU budgets.",
+        "",
+        "| file | dtype | trained on | train patches | epochs (best of) | steps | patches seen | wall (h) | "
+        "threads | val FPR95 % | init | config | sha256 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        md.append(f"| {r['file']} | {r['stored_dtype']} | {r['train_body']} | {r['train_patches']} | {r['epochs_done']} "
-                  f"({r['epochs_planned']}) | {r['steps']} | {r['patches_seen']} | "
-                  f"{(r['wall_s'] or 0) / 3600:.2f} | {r['threads'] or 'all'} | {r['best_val_fpr95']:.2f} | "
-                  f"{r['init']} | {r['config_file']} | "
-                  f"{r['sha256'][:16]} |")
+        md.append(
+            f"| {r['file']} | {r['stored_dtype']} | {r['train_body']} | {r['train_patches']} | {r['epochs_done']} "
+            f"({r['epochs_planned']}) | {r['steps']} | {r['patches_seen']} | "
+            f"{(r['wall_s'] or 0) / 3600:.2f} | {r['threads'] or 'all'} | {r['best_val_fpr95']:.2f} | "
+            f"{r['init']} | {r['config_file']} | "
+            f"{r['sha256'][:16]} |"
+        )
     machines = sorted({r["machine"] for r in rows if r["machine"]})
-    md += ["", "Machine: " + "; ".join(machines), "",
-           "`epochs (best of)`: the epoch whose validation FPR95 was best, out of the planned epochs.",
-           "`wall`: training wall time up to that epoch. `threads`: torch threads of the run; the",
-           "one-thread runs ran two side by side on the 2 cores, the two-thread run alone.",
-           "`init`: a warm-started net also carries the budget of the net it started from (its row above);",
-           "its `steps` and `patches seen` are its own, after the warm start.", ""]
+    md += [
+        "",
+        "Machine: " + "; ".join(machines),
+        "",
+        "`epochs (best of)`: the epoch whose validation FPR95 was best, out of the planned epochs.",
+        "`wall`: training wall time up to that epoch. `threads`: torch threads of the run; the",
+        "one-thread runs ran two side by side on the 2 cores, the two-thread run alone.",
+        "`init`: a warm-started net also carries the budget of the net it started from (its row above);",
+        "its `steps` and `patches seen` are its own, after the warm start.",
+        "",
+    ]
     old = (WDIR / "BUDGET.md").read_text() if (WDIR / "BUDGET.md").is_file() else ""
-    keep = old[old.index(UNSHIPPED):] if UNSHIPPED in old else ""  # the hand-kept record of other runs
+    keep = old[old.index(UNSHIPPED) :] if UNSHIPPED in old else ""  # the hand-kept record of other runs
     (WDIR / "BUDGET.md").write_text("\n".join(md) + ("\n" + keep if keep else ""))
 
 

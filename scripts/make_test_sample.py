@@ -38,8 +38,13 @@ def subset(src: Path, dst: Path, max_patches: int, seed: int) -> int:
         tmp = dst.with_name(dst.name + ".tmp")
         dst.parent.mkdir(parents=True, exist_ok=True)
         with h5py.File(tmp, "w") as g:
-            g.create_dataset("patches", data=f["patches"][:][rows], compression="gzip", compression_opts=9,
-                             chunks=(min(512, max(1, len(rows))), 32, 32))
+            g.create_dataset(
+                "patches",
+                data=f["patches"][:][rows],
+                compression="gzip",
+                compression_opts=9,
+                chunks=(min(512, max(1, len(rows))), 32, 32),
+            )
             for k in PATCH_FIELDS:
                 g.create_dataset(k, data=f[k][:][rows])
             gi = g.create_group("images")
@@ -54,8 +59,9 @@ def subset(src: Path, dst: Path, max_patches: int, seed: int) -> int:
                 g.attrs[k] = v
             g.attrs["n_patches"] = len(rows)
             g.attrs["n_edges"] = int(ek.sum())
-            g.attrs["subset_of"] = json.dumps({"file": src.name, "max_patches": max_patches, "seed": seed,
-                                               "tracks": int(len(keep_t))})
+            g.attrs["subset_of"] = json.dumps(
+                {"file": src.name, "max_patches": max_patches, "seed": seed, "tracks": int(len(keep_t))}
+            )
         tmp.replace(dst)
     return len(rows)
 

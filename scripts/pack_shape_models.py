@@ -23,8 +23,7 @@ SOURCES = {
 TARGET_VOLUME_KM3 = {"67p": 18.7}
 
 
-def main(src="/work/shared/data/shape_models",
-         out=Path(__file__).resolve().parents[1] / "src/didymosnet/scenes/data"):
+def main(src="/work/shared/data/shape_models", out=Path(__file__).resolve().parents[1] / "src/didymosnet/scenes/data"):
     src, out = Path(src), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for body, fname in SOURCES.items():
@@ -34,11 +33,16 @@ def main(src="/work/shared/data/shape_models",
         if body in TARGET_VOLUME_KM3:
             scale = (TARGET_VOLUME_KM3[body] / abs(mesh.volume)) ** (1.0 / 3.0)
             v = v * scale
-        np.savez_compressed(out / f"{body}.npz", vertices=v.astype(np.float32),
-                            faces=np.asarray(mesh.faces, np.int32), scale=np.float64(scale),
-                            source=np.str_(fname))
-        print(f"{body}: {len(v)} vertices, {len(mesh.faces)} faces, scale {scale:.4f}, "
-              f"{(out / f'{body}.npz').stat().st_size} bytes")
+        np.savez_compressed(
+            out / f"{body}.npz",
+            vertices=v.astype(np.float32),
+            faces=np.asarray(mesh.faces, np.int32),
+            scale=np.float64(scale),
+            source=np.str_(fname),
+        )
+        print(
+            f"{body}: {len(v)} vertices, {len(mesh.faces)} faces, scale {scale:.4f}, {(out / f'{body}.npz').stat().st_size} bytes"
+        )
 
 
 if __name__ == "__main__":

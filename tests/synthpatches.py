@@ -47,10 +47,26 @@ def make_patch_file(path, n_tracks: int = 400, per_track: int = 3, seed: int = 0
         ang = np.radians(np.array([0.0, 10.0, 20.0]))
         R = np.stack([cv2.Rodrigues(np.array([0.0, a, 0.0]))[0] for a in ang])
         w.add_images(0, np.arange(3), R, np.zeros((3, 3)), [f"v{i}" for i in range(3)])
-        w.add_patches(np.stack(patches), track=np.array(track), image_index=np.array(img_idx),
-                      scene=np.zeros(n), image_id=np.array(img_idx), xy=np.zeros((n, 2)),
-                      scale=np.ones(n), angle=np.zeros(n), gsd=np.ones(n))
-        f.attrs.update(format=FORMAT, version=FORMAT_VERSION, complete=True, detector="synthetic",
-                       seed=seed, config=json.dumps({"synthetic": True}), scenes=json.dumps([]),
-                       bodies=json.dumps(["tag"]), stats=json.dumps({}))
+        w.add_patches(
+            np.stack(patches),
+            track=np.array(track),
+            image_index=np.array(img_idx),
+            scene=np.zeros(n),
+            image_id=np.array(img_idx),
+            xy=np.zeros((n, 2)),
+            scale=np.ones(n),
+            angle=np.zeros(n),
+            gsd=np.ones(n),
+        )
+        f.attrs.update(
+            format=FORMAT,
+            version=FORMAT_VERSION,
+            complete=True,
+            detector="synthetic",
+            seed=seed,
+            config=json.dumps({"synthetic": True}),
+            scenes=json.dumps([]),
+            bodies=json.dumps(["tag"]),
+            stats=json.dumps({}),
+        )
     return path

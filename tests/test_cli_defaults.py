@@ -34,7 +34,12 @@ def test_stereo_defaults_are_stereoconf():
     a = _args("eval", "stereo", "scene", "--json", "o.json")
     d = StereoConf()
     assert (a.max_pairs, a.max_perspective, a.min_overlap, a.ransac_iters, a.seed) == (
-        d.max_pairs, d.max_perspective, d.min_overlap, d.ransac_iters, d.seed)
+        d.max_pairs,
+        d.max_perspective,
+        d.min_overlap,
+        d.ransac_iters,
+        d.seed,
+    )
 
 
 def test_render_patches_match_and_demo_defaults():
@@ -52,12 +57,17 @@ def test_render_patches_match_and_demo_defaults():
     assert {f.name for f in dataclasses.fields(RenderConf)} >= {"size", "fov_deg", "bits", "points_per_image"}
     m = _args("make-patches", "scene", "--out", "p.h5")
     assert (m.detector, m.contrast_threshold, m.max_perspective, m.max_px, m.angle_tol) == (
-        default_conf["detector"], default_conf["contrast_threshold"], default_conf["max_perspective"],
-        default_conf["max_px"], default_conf["angle_tol"])
+        default_conf["detector"],
+        default_conf["contrast_threshold"],
+        default_conf["max_perspective"],
+        default_conf["max_px"],
+        default_conf["angle_tol"],
+    )
     assert m.views == homographic.default_conf["views"]
     assert _args("match", "f.h5", "--out", "m.h5", "--exhaustive").ransac_px == RANSAC_PX
     assert _args("match-images", "a.png", "b.png").ransac_px == RANSAC_PX
     assert _args("track", "seq", "--out", "t.h5").ransac_px == RANSAC_PX
-    assert _args("extract", "x.png", "--out", "f.h5").max_side == inspect.signature(extract_features).parameters[
-        "max_side"].default
+    assert (
+        _args("extract", "x.png", "--out", "f.h5").max_side == inspect.signature(extract_features).parameters["max_side"].default
+    )
     assert _args("demo").n_features == inspect.signature(run_demo).parameters["n_features"].default

@@ -28,8 +28,10 @@ def _cli(*argv):
 
 def test_roundtrip_layout(tmp_path, capsys):
     out = tmp_path / "f.h5"
-    assert _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "300", "--out", out,
-                "--quiet", "--mask", "none") == 0
+    assert (
+        _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "300", "--out", out, "--quiet", "--mask", "none")
+        == 0
+    )
     with h5py.File(out) as f:
         assert _text(f.attrs["feature"]) == "sift" and _text(f.attrs["version"]) == "sift"
         assert sorted(f) == ["tag_00.png", "tag_05.png"]  # keyed by path relative to the root
@@ -66,8 +68,7 @@ def test_one_mask_rule_for_bundled_tag_frames(tmp_path):
 
 def test_binary_descriptors_uint8(tmp_path):
     out = tmp_path / "orb.h5"
-    assert _cli("extract", tag_frames()[0], "--features", "orb", "--n-features", "200", "--out", out,
-                "--quiet") == 0
+    assert _cli("extract", tag_frames()[0], "--features", "orb", "--n-features", "200", "--out", out, "--quiet") == 0
     with h5py.File(out) as f:
         d = f["tag_00.png/descriptors"][()].T
     assert d.dtype == np.uint8 and d.shape[1] == 32 and len(d) > 50
@@ -103,10 +104,12 @@ def test_refuse_other_model_version(tmp_path, capsys):
     save_weights(build_model("didymosnet"), w1)
     out = tmp_path / "f.h5"
     img = tag_frames()[0]
-    assert _cli("extract", img, "--features", "dog+didymosnet", "--weights", w0, "--n-features", "50",
-                "--out", out, "--quiet") == 0
-    rc = _cli("extract", tag_frames()[1], "--features", "dog+didymosnet", "--weights", w1, "--n-features", "50",
-              "--out", out, "--quiet")
+    assert (
+        _cli("extract", img, "--features", "dog+didymosnet", "--weights", w0, "--n-features", "50", "--out", out, "--quiet") == 0
+    )
+    rc = _cli(
+        "extract", tag_frames()[1], "--features", "dog+didymosnet", "--weights", w1, "--n-features", "50", "--out", out, "--quiet"
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "didymosnet:" in err[0]
     with h5py.File(out) as f:
@@ -190,8 +193,20 @@ def test_resume_after_sigkill(tmp_path):
     for i in range(24):
         shutil.copy(tag_frames()[i % 9], d / f"im_{i:02d}.png")
     out = tmp_path / "f.h5"
-    cmd = [sys.executable, "-m", "didymosnet", "extract", str(d), "--features", "sift", "--n-features", "1500",
-           "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "didymosnet",
+        "extract",
+        str(d),
+        "--features",
+        "sift",
+        "--n-features",
+        "1500",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     from didymosnet.outputs import partial_path
 

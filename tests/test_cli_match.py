@@ -24,8 +24,10 @@ def _cli(*argv):
 def feats(tmp_path_factory):
     d = tmp_path_factory.mktemp("feats")
     out = d / "f.h5"
-    assert _cli("extract", *tag_frames()[:4], "--features", "sift", "--n-features", "500", "--mask", "tag",
-                "--out", out, "--quiet") == 0
+    assert (
+        _cli("extract", *tag_frames()[:4], "--features", "sift", "--n-features", "500", "--mask", "tag", "--out", out, "--quiet")
+        == 0
+    )
     return out
 
 
@@ -52,8 +54,11 @@ def test_matches_layout_and_verification(feats, tmp_path):
         p1 = ff["tag_05.png/keypoints"][()][m0[valid]]
         inl, F = verify(p0, p1, "fundamental", 5.0)
         assert inl.mean() > 0.95
-        assert sorted(h5files.read_matches(out)) == [("tag_00.png", "tag_05.png"), ("tag_05.png", "tag_10.png"),
-                                                     ("tag_10.png", "tag_15.png")]
+        assert sorted(h5files.read_matches(out)) == [
+            ("tag_00.png", "tag_05.png"),
+            ("tag_05.png", "tag_10.png"),
+            ("tag_10.png", "tag_15.png"),
+        ]
 
 
 def test_pairs_file_missing_entry_one_line(feats, tmp_path, capsys):
@@ -80,8 +85,26 @@ def test_essential_needs_intrinsics(feats, tmp_path, capsys):
     assert _cli("match", feats, "--sequential", "1", "--verify", "essential", "--out", tmp_path / "m.h5") == 2
     assert "needs intrinsics" in capsys.readouterr().err
     out = tmp_path / "e.h5"
-    assert _cli("match", feats, "--sequential", "1", "--verify", "essential", "--fx", "400", "--cx", "199.5",
-                "--cy", "199.5", "--out", out, "--quiet") == 0
+    assert (
+        _cli(
+            "match",
+            feats,
+            "--sequential",
+            "1",
+            "--verify",
+            "essential",
+            "--fx",
+            "400",
+            "--cx",
+            "199.5",
+            "--cy",
+            "199.5",
+            "--out",
+            out,
+            "--quiet",
+        )
+        == 0
+    )
     m = h5files.read_matches(out)[("tag_00.png", "tag_05.png")]
     assert m["verify"] == "essential" and m["n_inliers"] > 50
 
@@ -95,8 +118,12 @@ def test_pairs_generation():
 def test_match_images_json_and_plot(tmp_path, capsys):
     js, png = tmp_path / "r.json", tmp_path / "p.png"
     f = tag_frames()
-    assert _cli("match-images", f[0], f[1], "--features", "sift", "--n-features", "500", "--mask", "tag",
-                "--json", js, "--plot", png) == 0
+    assert (
+        _cli(
+            "match-images", f[0], f[1], "--features", "sift", "--n-features", "500", "--mask", "tag", "--json", js, "--plot", png
+        )
+        == 0
+    )
     r = json.loads(js.read_text())
     assert 200 < r["n_keypoints0"] <= 500 and 200 < r["n_keypoints1"] <= 500
     assert 0 < r["n_inliers"] <= r["n_putative"] <= 500 and r["n_inliers"] > 0.5 * r["n_putative"]

@@ -50,8 +50,7 @@ def test_track_gif_with_mask_and_plot(tmp_path, capsys):
     gif = tmp_path / "ocams_tag_short.gif"  # name → the built-in TAG mask applies by default
     ims[0].save(gif, save_all=True, append_images=ims[1:], duration=300)
     out, plots = tmp_path / "t.h5", tmp_path / "plots"
-    assert _cli("track", gif, "--features", "sift", "--n-features", "500", "--out", out, "--plot", plots,
-                "--quiet") == 0
+    assert _cli("track", gif, "--features", "sift", "--n-features", "500", "--out", out, "--plot", plots, "--quiet") == 0
     text = capsys.readouterr().out
     assert "tracks (>= 2 frames)" in text and "mask: tag" in text
     tr = read_tracks(out)

@@ -21,8 +21,7 @@ from didymosnet.scenes.render import RenderConf, render_scene  # noqa: E402
 
 @pytest.fixture(scope="module")
 def client():
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=50)
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50)
     c = distributed.Client(cl)
     yield c
     c.close()
@@ -92,8 +91,7 @@ def test_make_patches_survives_a_killed_worker(tmp_path, scene, monkeypatch):
             yield k, r
 
     monkeypatch.setattr(dcluster, "run_tasks", run_tasks_and_kill)
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=50)
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=50)
     with distributed.Client(cl) as c:
         make_patches([scene], tmp_path / "dask.h5", progress=False, log=lambda *a: None, cluster=c)
     cl.close()

@@ -6,7 +6,6 @@ are taken in train mode. Patches are cut from a real NEAR MSI Eros frame (random
 scales and orientations) plus synthetic corner cases (constant, saturated, edges at the border).
 """
 
-
 import numpy as np
 from paths import EROS_CLOSE
 import pytest
@@ -79,8 +78,11 @@ def realistic_patches(n: int, seed: int = 0) -> np.ndarray:
     side = rng.uniform(12, 120, n)
     ang = rng.uniform(-np.pi, np.pi, n)
     p = cut_patches(img, xy, side, ang)
-    special = [np.zeros((32, 32), np.uint8), np.full((32, 32), 255, np.uint8),
-               np.tile(np.arange(32, dtype=np.uint8) * 8, (32, 1))]
+    special = [
+        np.zeros((32, 32), np.uint8),
+        np.full((32, 32), 255, np.uint8),
+        np.tile(np.arange(32, dtype=np.uint8) * 8, (32, 1)),
+    ]
     edge = np.zeros((32, 32), np.uint8)
     edge[:, :1] = 255  # an edge on the border column
     special.append(edge)
@@ -97,7 +99,7 @@ def torch_describe(model, patches: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         out = []
         for i in range(0, len(patches), 2048):
-            out.append(model(prepare_patches(patches[i:i + 2048])))
+            out.append(model(prepare_patches(patches[i : i + 2048])))
         d = torch.cat(out)
     return pack_binary(d) if model.binary_descriptor else d.numpy()
 
@@ -218,7 +220,7 @@ def test_float_tail_blocks(tmp_path):
     but BLAS rounding (a partial last block included)."""
     model = nontrivial("didymosnet", seed=5)
     p = realistic_patches(130, seed=4)
-    whole = _engine(model, tmp_path, tail_block=10 ** 6).describe(p)
+    whole = _engine(model, tmp_path, tail_block=10**6).describe(p)
     blocked = _engine(model, tmp_path, tail_block=32).describe(p)
     assert blocked.shape == whole.shape == (130, 128)
     np.testing.assert_allclose(blocked, whole, atol=1e-5)

@@ -14,8 +14,7 @@ ENGINE_MODELS = ["didymosnet", "didymosnet_pm", "didymosnet_pmp", "didymosnet_sc
 
 
 def _blob():
-    t = {"a": np.arange(5, dtype=np.float32), "b": np.array([[1, 2], [3, 255]], np.uint8),
-         "c": np.array([-7, 9], np.int32)}
+    t = {"a": np.arange(5, dtype=np.float32), "b": np.array([[1, 2], [3, 255]], np.uint8), "c": np.array([-7, 9], np.int32)}
     return fmt.dumps({"model": "x", "layers": []}, t), t
 
 
@@ -28,15 +27,18 @@ def test_roundtrip():
         assert got[k].dtype == v.dtype
 
 
-@pytest.mark.parametrize("damage, msg", [
-    (lambda d: b"XXXXXXXX" + d[8:], "bad magic"),
-    (lambda d: d[:8] + (99).to_bytes(4, "little") + d[12:], "version 99"),
-    (lambda d: d[:-40], "truncated"),
-    (lambda d: d[:10], "truncated"),
-    (lambda d: d[:40] + bytes([d[40] ^ 1]) + d[41:], "checksum"),
-    (lambda d: d[:-1] + bytes([d[-1] ^ 0x80]), "checksum"),
-    (lambda d: d + b"\0", "padded"),
-])
+@pytest.mark.parametrize(
+    "damage, msg",
+    [
+        (lambda d: b"XXXXXXXX" + d[8:], "bad magic"),
+        (lambda d: d[:8] + (99).to_bytes(4, "little") + d[12:], "version 99"),
+        (lambda d: d[:-40], "truncated"),
+        (lambda d: d[:10], "truncated"),
+        (lambda d: d[:40] + bytes([d[40] ^ 1]) + d[41:], "checksum"),
+        (lambda d: d[:-1] + bytes([d[-1] ^ 0x80]), "checksum"),
+        (lambda d: d + b"\0", "padded"),
+    ],
+)
 def test_damage_is_a_user_error(damage, msg):
     data, _ = _blob()
     with pytest.raises(UserError, match=msg):

@@ -32,8 +32,7 @@ def test_gemm_uses_the_targets_popcount():
     f = njit(K._xnor_gemm.py_func, error_model="numpy")  # uncached copy, so the asm is inspectable
     rows = np.zeros(64 * 9, np.uint32)
     z = np.zeros(32 * 64, np.float32)
-    f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32),
-      True)
+    f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32), True)
     asm = "\n".join(f.inspect_asm().values())
     target = K.kernel_target()
     cpu = target["cpu_name"]
@@ -49,8 +48,8 @@ def test_gemm_uses_the_targets_popcount():
 def test_gemm_matches_numpy():
     rng = np.random.default_rng(3)
     P, kw, cout = 50, 9, 37  # a channel count that is not a multiple of 4 runs the remainder loop
-    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
-    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    rows = rng.integers(0, 2**32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2**32, cout * kw, dtype=np.uint64).astype(np.uint32)
     z = np.zeros(cout * P, np.float32)
     K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, z, False)
     rb = np.unpackbits(rows.reshape(kw, P).T.copy().view(np.uint8), axis=1).astype(np.int64) * 2 - 1
@@ -95,8 +94,8 @@ def test_popcount_scalar():
 def test_small_gemm_matches_gemm(P):
     rng = np.random.default_rng(P)
     kw, cout = 16, 130
-    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
-    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    rows = rng.integers(0, 2**32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2**32, cout * kw, dtype=np.uint64).astype(np.uint32)
     bias = rng.standard_normal(cout).astype(np.float32)
     a, b = np.zeros(cout * P, np.float32), np.zeros(cout * P, np.float32)
     K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), a, bias, True)
@@ -112,8 +111,8 @@ def test_register_tile_gemm_matches_numpy(P, cout):
     4-channel and 1-channel loops; with and without the bias epilogue."""
     rng = np.random.default_rng(P + cout)
     kw = 9
-    rows = rng.integers(0, 2 ** 32, P * kw, dtype=np.uint64).astype(np.uint32)
-    wt = rng.integers(0, 2 ** 32, cout * kw, dtype=np.uint64).astype(np.uint32)
+    rows = rng.integers(0, 2**32, P * kw, dtype=np.uint64).astype(np.uint32)
+    wt = rng.integers(0, 2**32, cout * kw, dtype=np.uint64).astype(np.uint32)
     bias = rng.standard_normal(cout).astype(np.float32)
     rb = np.unpackbits(rows.reshape(kw, P).T.copy().view(np.uint8), axis=1).astype(np.int64) * 2 - 1
     wb = np.unpackbits(wt.reshape(cout, kw).view(np.uint8), axis=1).astype(np.int64) * 2 - 1

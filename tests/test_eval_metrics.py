@@ -40,8 +40,10 @@ def test_match_metrics_no_matches_and_no_gt():
 
 
 def test_summarize_means_percent_and_auc():
-    per = [{"putative": 10, "precision": 0.5, "recall": 0.25, "accuracy": 0.8, "gt": 4, "pose_error": 2.0},
-           {"putative": 20, "precision": 0.1, "recall": float("nan"), "accuracy": 0.6, "gt": 0, "pose_error": 180.0}]
+    per = [
+        {"putative": 10, "precision": 0.5, "recall": 0.25, "accuracy": 0.8, "gt": 4, "pose_error": 2.0},
+        {"putative": 20, "precision": 0.1, "recall": float("nan"), "accuracy": 0.6, "gt": 0, "pose_error": 180.0},
+    ]
     s = es.summarize(per)
     assert s["matches"] == 15 and s["precision"] == pytest.approx(30.0)
     assert s["recall"] == pytest.approx(25.0)  # the pair without GT is left out
@@ -64,8 +66,10 @@ def _synthetic_pair(seed=0, n=80):
     rng = np.random.default_rng(seed)
     X = rng.uniform([-1, -1, 4], [1, 1, 6], (n, 3))
     K = np.array([[300.0, 0, 128], [0, 300.0, 128], [0, 0, 1]])
-    R, t = rot_z(8) @ np.array([[np.cos(0.2), 0, np.sin(0.2)], [0, 1, 0], [-np.sin(0.2), 0, np.cos(0.2)]]), \
-        np.array([-0.6, 0.1, 0.05])
+    R, t = (
+        rot_z(8) @ np.array([[np.cos(0.2), 0, np.sin(0.2)], [0, 1, 0], [-np.sin(0.2), 0, np.cos(0.2)]]),
+        np.array([-0.6, 0.1, 0.05]),
+    )
     xa = (X @ K.T)[:, :2] / X[:, 2:]
     Xb = X @ R.T + t
     xb = (Xb @ K.T)[:, :2] / Xb[:, 2:]
@@ -117,7 +121,7 @@ def test_sift_patch_size_matches_16eta_convention():
     good, bad = [], []
     for _ in range(20):
         x, y = rng.integers(60, min(img.shape) - 60, 2)
-        patch = img[y - 16:y + 16, x - 16:x + 16]  # 32 px = 16η with η = 2, centre (x - 0.5, y - 0.5)
+        patch = img[y - 16 : y + 16, x - 16 : x + 16]  # 32 px = 16η with η = 2, centre (x - 0.5, y - 0.5)
         ref = sift.compute(img, [cv2.KeyPoint(float(x) - 0.5, float(y) - 0.5, 4.0, 0.0, 1.0, 0)])[1][0]
         ref = ref / np.linalg.norm(ref)
         d = ep.sift_describe_patches(patch[None])[0]
@@ -190,8 +194,26 @@ def test_cli_eval_patches_backend(tmp_path, capsys):
     fpr = {}
     for b in ("torch", "engine"):
         out = tmp_path / f"{b}.json"
-        assert main(["eval", "patches", str(path), "--models", "didymosnet_pmp", "--weights-dir", str(tmp_path),
-                     "--n-pairs", "60", "--backend", b, "--json", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "eval",
+                    "patches",
+                    str(path),
+                    "--models",
+                    "didymosnet_pmp",
+                    "--weights-dir",
+                    str(tmp_path),
+                    "--n-pairs",
+                    "60",
+                    "--backend",
+                    b,
+                    "--json",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         res = json.loads(out.read_text())
         assert res["config"]["backend"] == b
         fpr[b] = res["results"][0]["fpr95"]

@@ -38,8 +38,9 @@ def _chance_precision(scene, out, n_pairs):
         for a, b, _, _ in pairs:
             kpa, _ = es.read_cached_features(f, sd.name(a))
             kpb, _ = es.read_cached_features(f, sd.name(b))
-            gt = correspond_pair(image_keypoints(kpa, sd.view(a)), image_keypoints(kpb, sd.view(b)), sd.view(a),
-                            sd.view(b), scale_tol=np.inf)
+            gt = correspond_pair(
+                image_keypoints(kpa, sd.view(a)), image_keypoints(kpb, sd.view(b)), sd.view(a), sd.view(b), scale_tol=np.inf
+            )
             k = min(len(kpa), len(kpb))
             m = np.stack([rng.permutation(len(kpa))[:k], rng.permutation(len(kpb))[:k]], 1)
             vals.append(es.match_metrics(m, gt.ia, gt.ib, len(kpa))["precision"])
@@ -83,8 +84,26 @@ def test_cli_writes_figures_and_json(scene, tmp_path):
     from didymosnet.cli import main
 
     out = tmp_path / "s.json"
-    assert main(["eval", "stereo", str(scene), "--features", "sift", "--n-features", "200", "--max-pairs", "2",
-                 "--json", str(out), "--plots", str(tmp_path / "figs")]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "stereo",
+                str(scene),
+                "--features",
+                "sift",
+                "--n-features",
+                "200",
+                "--max-pairs",
+                "2",
+                "--json",
+                str(out),
+                "--plots",
+                str(tmp_path / "figs"),
+            ]
+        )
+        == 0
+    )
     assert "figures" not in json.loads(out.read_text())
     (png,) = (tmp_path / "figs").glob("stereo_*_float.png")
     assert png.stat().st_size > 10_000
@@ -121,8 +140,9 @@ def test_cli_writes_json_and_table(scene, tmp_path):
     from didymosnet.cli import main
 
     out = tmp_path / "r" / "stereo.json"
-    rc = main(["eval", "stereo", str(scene), "--features", "orb", "--n-features", "200,300", "--max-pairs", "2",
-               "--json", str(out)])
+    rc = main(
+        ["eval", "stereo", str(scene), "--features", "orb", "--n-features", "200,300", "--max-pairs", "2", "--json", str(out)]
+    )
     assert rc == 0
     res = json.loads(out.read_text())
     assert [(r["feature"], r["n_features"]) for r in res["results"]] == [("orb", 200), ("orb", 300)]
@@ -164,7 +184,13 @@ def test_damaged_cache_rebuilt_and_missing_superpoint_file_is_na(scene, tmp_path
     assert p2 == p and any("unreadable" in m for m in logs)
     kp, d = es.read_cached_features(h5py.File(p, "r"), sd.name(sd.ids[0]))
     assert 0 < len(kp) <= 50 and d.shape == (len(kp), 128)
-    res = es.evaluate_stereo([scene], ["superpoint"], (50,), out_dir=tmp_path / "o",
-                             superpoint_weights=tmp_path / "nope.pth", conf=es.StereoConf(max_pairs=1))
+    res = es.evaluate_stereo(
+        [scene],
+        ["superpoint"],
+        (50,),
+        out_dir=tmp_path / "o",
+        superpoint_weights=tmp_path / "nope.pth",
+        conf=es.StereoConf(max_pairs=1),
+    )
     (r,) = res["results"]
     assert r["available"] is False and "not found" in r["reason"]

@@ -15,10 +15,17 @@ def img():
     return read_gray(tag_frames()[0])
 
 
-@pytest.mark.parametrize("name,dim,dtype", [("sift", 128, np.float32), ("orb", 32, np.uint8),
-                                            ("dog+hynet", 128, np.float32), ("dog+didymosnet", 128, np.float32),
-                                            ("fast+didymosnet_pm", 32, np.uint8),
-                                            ("fast+didymosnet_pmp", 32, np.uint8)])
+@pytest.mark.parametrize(
+    "name,dim,dtype",
+    [
+        ("sift", 128, np.float32),
+        ("orb", 32, np.uint8),
+        ("dog+hynet", 128, np.float32),
+        ("dog+didymosnet", 128, np.float32),
+        ("fast+didymosnet_pm", 32, np.uint8),
+        ("fast+didymosnet_pmp", 32, np.uint8),
+    ],
+)
 def test_extractors_shapes_and_empty(img, name, dim, dtype):
     conf = {} if name in ("sift", "orb") else {"allow_random": True}
     ext = get_extractor(name, n_features=300, **conf)
@@ -104,10 +111,17 @@ def test_engine_cache_gives_the_same_descriptors_without_torch(tmp_path, monkeyp
     second = get_extractor("fast+didymosnet_pm", n_features=300)
     assert second.net is None and second.version == first.version
     assert np.array_equal(first(img).descriptors, second(img).descriptors)
-    code = ("import sys; from didymosnet.extractors import get_extractor; "
-            "e = get_extractor('fast+didymosnet_pm'); print('torch' in sys.modules, e.backend)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "DIDYMOSNET_CACHE": str(tmp_path)})
+    code = (
+        "import sys; from didymosnet.extractors import get_extractor; "
+        "e = get_extractor('fast+didymosnet_pm'); print('torch' in sys.modules, e.backend)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "DIDYMOSNET_CACHE": str(tmp_path)},
+    )
     assert out.stdout.split() == ["False", "engine"]
 
 

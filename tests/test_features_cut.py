@@ -19,9 +19,9 @@ def test_side32_is_exact_crop():
     x0, y0 = 100, 40
     p = cut_patches(img, [[x0 + 15.5, y0 + 15.5]], 32, [0.0])
     assert p.shape == (1, 32, 32) and p.dtype == np.uint8
-    assert np.array_equal(p[0], img[y0:y0 + 32, x0:x0 + 32])
+    assert np.array_equal(p[0], img[y0 : y0 + 32, x0 : x0 + 32])
     f = cut_patches(img.astype(np.float32), [[x0 + 15.5, y0 + 15.5]], 32, None, dtype=np.float32)
-    assert np.array_equal(f[0], img[y0:y0 + 32, x0:x0 + 32].astype(np.float32))
+    assert np.array_equal(f[0], img[y0 : y0 + 32, x0 : x0 + 32].astype(np.float32))
 
 
 def test_rotation_convention():
@@ -40,7 +40,7 @@ def test_side64_is_downsampled_crop():
     img = _img(blur=3.0)
     x0, y0 = 60, 80
     p = cut_patches(img, [[x0 + 31.5, y0 + 31.5]], 64, [0.0], dtype=np.float32)[0]
-    box = img[y0:y0 + 64, x0:x0 + 64].astype(np.float32).reshape(32, 2, 32, 2).mean((1, 3))
+    box = img[y0 : y0 + 64, x0 : x0 + 64].astype(np.float32).reshape(32, 2, 32, 2).mean((1, 3))
     assert np.abs(p - box).mean() < 1.0
     # and a 90 deg turn at this scale still maps rows to columns
     p90 = cut_patches(img, [[x0 + 31.5, y0 + 31.5]], 64, [np.pi / 2], dtype=np.float32)[0]
@@ -77,7 +77,7 @@ def test_matches_per_keypoint_reference():
     ang = rng.uniform(-np.pi, np.pi, 200)
     pyr = Pyramid(img)
     allp = cut_patches(pyr, xy, side, ang)
-    one = np.stack([cut_patches(img, xy[i:i + 1], side[i], ang[i:i + 1])[0] for i in range(0, 200, 7)])
+    one = np.stack([cut_patches(img, xy[i : i + 1], side[i], ang[i : i + 1])[0] for i in range(0, 200, 7)])
     assert np.array_equal(allp[::7], one)
 
 

@@ -48,7 +48,7 @@ def test_scale_definitions():
     assert np.allclose(np.sort(kp.patch_side), np.sort([8 * k.size for k in sk]))
     f = detect_fast(img, 500)
     # ORB pyramid: eta = 1.2**level, size = 31*eta
-    assert np.allclose(f.scale, 1.2 ** f.octave, rtol=1e-4)
+    assert np.allclose(f.scale, 1.2**f.octave, rtol=1e-4)
     assert len(np.unique(f.octave)) > 2
     assert np.allclose(f.patch_side, 31 * f.scale)
     # round trip through OpenCV keypoints
@@ -87,7 +87,7 @@ def test_dog_from_octave_0_in_input_pixels():
     centres = [(60.0, 50.0), (200.0, 70.0), (120.0, 160.0), (260.0, 180.0)]
     img = np.zeros((h, w), np.float64)
     for cx, cy in centres:
-        img += np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * 6.0 ** 2))
+        img += np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * 6.0**2))
     img = (255 * img / img.max()).astype(np.uint8)
     k0 = detect_sift(img, 0, first_octave=0, contrastThreshold=0.01)
     k1 = detect_sift(img, 0, contrastThreshold=0.01)

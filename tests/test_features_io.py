@@ -16,7 +16,7 @@ def test_png_8_16_rgb_rgba(tmp_path):
     g = np.tile(np.arange(256, dtype=np.uint8), (10, 1))
     cv2.imwrite(str(tmp_path / "g.png"), g)
     assert np.array_equal(read_gray(tmp_path / "g.png"), g)
-    g16 = (g.astype(np.uint16) * 257)
+    g16 = g.astype(np.uint16) * 257
     cv2.imwrite(str(tmp_path / "g16.png"), g16)
     cv2.imwrite(str(tmp_path / "g16.tif"), g16)
     for name in ("g16.png", "g16.tif"):

@@ -45,8 +45,12 @@ def hloc_nn_mutual(d0, d1):  # hloc.matchers.nearest_neighbor on (D, N) descript
 def test_features_and_matches_read_with_hloc_conventions(tmp_path):
     names = [p.name for p in tag_frames()[:3]]
     feats, mats = tmp_path / "feats.h5", tmp_path / "matches.h5"
-    assert main(["extract", *map(str, tag_frames()[:3]), "--features", "sift", "--n-features", "400", "--out", str(feats),
-                 "--quiet"]) == 0
+    assert (
+        main(
+            ["extract", *map(str, tag_frames()[:3]), "--features", "sift", "--n-features", "400", "--out", str(feats), "--quiet"]
+        )
+        == 0
+    )
     assert main(["match", str(feats), "--exhaustive", "--out", str(mats), "--quiet"]) == 0
     ours = h5files.read_features(feats)["images"]
     with h5py.File(feats, "r") as f:
@@ -83,9 +87,23 @@ def test_old_layout_files_still_read(tmp_path):
     got = h5files.read_features(old)["images"]["a.png"]["descriptors"]
     np.testing.assert_array_equal(got, d)
     # not extended in place: refused without --overwrite, replaced with it
-    assert main(["extract", str(tag_frames()[0]), "--features", "sift", "--n-features", "50", "--out", str(old),
-                 "--quiet"]) == 2
-    assert main(["extract", str(tag_frames()[0]), "--features", "sift", "--n-features", "50", "--out", str(old),
-                 "--quiet", "--overwrite"]) == 0
+    assert main(["extract", str(tag_frames()[0]), "--features", "sift", "--n-features", "50", "--out", str(old), "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "extract",
+                str(tag_frames()[0]),
+                "--features",
+                "sift",
+                "--n-features",
+                "50",
+                "--out",
+                str(old),
+                "--quiet",
+                "--overwrite",
+            ]
+        )
+        == 0
+    )
     with h5py.File(old) as f:
         assert _text(f.attrs["descriptor_layout"]) == "D,N" and "a.png" not in f

@@ -60,8 +60,17 @@ def test_parse_frames_and_bad_options():
 @pytest.fixture(scope="module")
 def homog(tmp_path_factory):
     out = tmp_path_factory.mktemp("homog") / "tag.h5"
-    st = H.make_homographic_patches([TAG_GIF], out, {"views": 4, "n_features": 800}, frames="0-1", mask="tag",
-                                    body="bennu", workers=1, progress=False, log=lambda *a: None)
+    st = H.make_homographic_patches(
+        [TAG_GIF],
+        out,
+        {"views": 4, "n_features": 800},
+        frames="0-1",
+        mask="tag",
+        body="bennu",
+        workers=1,
+        progress=False,
+        log=lambda *a: None,
+    )
     return out, st
 
 
@@ -85,7 +94,7 @@ def test_correspondences_are_exact_under_the_homography(homog):
     s0 = (ds.scene[a] == 0) & (ds.scene[b] == 0)
     a, b = a[s0], b[s0]
     va, vb = ds.image_id[a], ds.image_id[b]
-    pred = np.array([H.apply_h(Hs[j] @ np.linalg.inv(Hs[i]), ds.xy[k:k + 1])[0] for i, j, k in zip(va, vb, a)])
+    pred = np.array([H.apply_h(Hs[j] @ np.linalg.inv(Hs[i]), ds.xy[k : k + 1])[0] for i, j, k in zip(va, vb, a)])
     err = np.linalg.norm(pred - ds.xy[b], axis=1)
     assert len(err) > 200 and err.max() <= 3.0 + 1e-4 and np.median(err) < 1.0
     assert np.all(ds.track[a] == ds.track[b])
@@ -103,8 +112,17 @@ def test_correspondences_are_exact_under_the_homography(homog):
 def test_the_build_does_not_depend_on_workers(homog, tmp_path):
     out, _ = homog
     out2 = tmp_path / "w2.h5"
-    H.make_homographic_patches([TAG_GIF], out2, {"views": 4, "n_features": 800}, frames="0-1", mask="tag",
-                               body="bennu", workers=2, progress=False, log=lambda *a: None)
+    H.make_homographic_patches(
+        [TAG_GIF],
+        out2,
+        {"views": 4, "n_features": 800},
+        frames="0-1",
+        mask="tag",
+        body="bennu",
+        workers=2,
+        progress=False,
+        log=lambda *a: None,
+    )
     with h5py.File(out) as f, h5py.File(out2) as g:
         for k in ("patches", "track", "xy", "edges/a", "edges/b"):
             assert np.array_equal(f[k][()], g[k][()]), k
@@ -112,14 +130,32 @@ def test_the_build_does_not_depend_on_workers(homog, tmp_path):
 
 def test_cli_homographic_and_its_refusals(tmp_path, capsys):
     out = tmp_path / "near.h5"
-    assert main(["make-patches", "--homographic", str(TAG_GIF), "--frames", "3", "--views", "3", "--mask", "tag",
-                 "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "make-patches",
+                "--homographic",
+                str(TAG_GIF),
+                "--frames",
+                "3",
+                "--views",
+                "3",
+                "--mask",
+                "tag",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert PatchDataset(out).n_tracks > 100
     assert main(["make-patches", "--homographic", str(TAG_GIF), "--frames", "3", "--out", str(out), "--quiet"]) == 2
     assert "exists" in capsys.readouterr().err
     assert main(["make-patches", str(tmp_path), "--frames", "3", "--out", str(tmp_path / "x.h5")]) == 2
-    assert main(["make-patches", "--homographic", str(TAG_GIF), "--frames", "99", "--out", str(tmp_path / "y.h5"),
-                 "--quiet"]) == 2
+    assert (
+        main(["make-patches", "--homographic", str(TAG_GIF), "--frames", "99", "--out", str(tmp_path / "y.h5"), "--quiet"]) == 2
+    )
 
 
 def test_concat_and_weighted_sampler(homog, tmp_path):
@@ -149,8 +185,11 @@ def test_train_config_takes_a_list_with_weights(homog, tmp_path):
         resolve_config({"data": {"train": [str(out), str(out)], "weights": [1.0]}})
     with pytest.raises(UserError, match="data.train"):
         resolve_config({"data": {"train": [3]}})
-    conf = {"model": "didymosnet", "data": {"train": [str(out), str(out)], "weights": [0.5, 0.5], "val_pairs": 100},
-            "train": {"epochs": 1, "batch_pairs": 32, "max_steps_per_epoch": 1, "threads": 1, "compile": False}}
+    conf = {
+        "model": "didymosnet",
+        "data": {"train": [str(out), str(out)], "weights": [0.5, 0.5], "val_pairs": 100},
+        "train": {"epochs": 1, "batch_pairs": 32, "max_steps_per_epoch": 1, "threads": 1, "compile": False},
+    }
     t = Trainer(conf, tmp_path / "run", progress=False)
     row = t.fit()
     assert np.isfinite(row["loss"]) and (tmp_path / "run" / "model.pt").is_file()

@@ -14,9 +14,25 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "didymosnet"
-STAGES = {"scenes": 0, "features": 1, "data": 1, "patches": 2, "nn": 3, "models": 3, "complexity": 3, "engine": 4,
-          "extractors": 5, "train": 6, "eval": 7, "tools": 8, "commands": 9, "cli": 9, "demo": 9,
-          "fuzzing": 9, "__main__": 9}
+STAGES = {
+    "scenes": 0,
+    "features": 1,
+    "data": 1,
+    "patches": 2,
+    "nn": 3,
+    "models": 3,
+    "complexity": 3,
+    "engine": 4,
+    "extractors": 5,
+    "train": 6,
+    "eval": 7,
+    "tools": 8,
+    "commands": 9,
+    "cli": 9,
+    "demo": 9,
+    "fuzzing": 9,
+    "__main__": 9,
+}
 BASE = {"errors", "outputs", "defaults", "machine", "metrics", "cluster"}
 FACADE = "__init__"  # the package's public API: it may name anything (lazily); nothing imports it
 
@@ -95,12 +111,14 @@ def test_checker_sees_function_level_imports(tmp_path):
 
 def test_engine_imports_without_torch_and_cv2():
     """Every module of ``engine/`` imports (and runs a tiny net) with torch and cv2 unimportable."""
-    code = ("import sys; sys.modules['torch'] = None; sys.modules['cv2'] = None\n"
-            "import didymosnet.engine, didymosnet.engine.runtime, didymosnet.engine.format\n"
-            "import didymosnet.engine.export, didymosnet.engine._kernels\n"
-            "import didymosnet.extractors\n"
-            "assert 'torch' not in [m for m, v in sys.modules.items() if v is not None]\n"
-            "print('ok')\n")
+    code = (
+        "import sys; sys.modules['torch'] = None; sys.modules['cv2'] = None\n"
+        "import didymosnet.engine, didymosnet.engine.runtime, didymosnet.engine.format\n"
+        "import didymosnet.engine.export, didymosnet.engine._kernels\n"
+        "import didymosnet.extractors\n"
+        "assert 'torch' not in [m for m, v in sys.modules.items() if v is not None]\n"
+        "print('ok')\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
 

@@ -7,9 +7,18 @@ import pytest
 import torch
 
 from didymosnet.metrics import fpr95, pose_auc
-from didymosnet.train.losses import (ALPHA, MARGIN, hardest_negatives, hybrid_normaliser, hybrid_triplet_loss,
-                                     knn_mask, l2_regularizer, normalized_hamming_distance, sos_regularizer,
-                                     total_loss)
+from didymosnet.train.losses import (
+    ALPHA,
+    MARGIN,
+    hardest_negatives,
+    hybrid_normaliser,
+    hybrid_triplet_loss,
+    knn_mask,
+    l2_regularizer,
+    normalized_hamming_distance,
+    sos_regularizer,
+    total_loss,
+)
 
 
 def unit(x):

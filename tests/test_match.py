@@ -80,8 +80,7 @@ def test_float_vs_bruteforce(dim):
 def test_empty_and_errors():
     e8 = np.zeros((0, 32), np.uint8)
     f = np.zeros((5, 128), np.float32)
-    for d0, d1 in ((e8, np.zeros((4, 32), np.uint8)), (np.zeros((4, 32), np.uint8), e8),
-                   (np.zeros((0, 128), np.float32), f)):
+    for d0, d1 in ((e8, np.zeros((4, 32), np.uint8)), (np.zeros((4, 32), np.uint8), e8), (np.zeros((0, 128), np.float32), f)):
         m, d = match_mutual_nn(d0, d1)
         assert m.shape == (0, 2) and m.dtype == np.int64 and d.shape == (0,) and d.dtype == np.float32
     with pytest.raises(ValueError, match="do not match"):

@@ -12,8 +12,15 @@ ZOO = list_models()
 
 
 def test_zoo_names():
-    assert {"hynet", "baseline", "didymosnet", "didymosnet_pm", "didymosnet_pmp",
-            "didymosnet_scale_k", "didymosnet_scale_ijk"} <= set(ZOO)
+    assert {
+        "hynet",
+        "baseline",
+        "didymosnet",
+        "didymosnet_pm",
+        "didymosnet_pmp",
+        "didymosnet_scale_k",
+        "didymosnet_scale_ijk",
+    } <= set(ZOO)
 
 
 def _perturb(model, seed=0):
@@ -37,7 +44,7 @@ def test_shapes_and_batch_independence(name):
     x = torch.rand(6, 1, 32, 32)
     with torch.no_grad():
         y = model(x)
-        y_single = torch.cat([model(x[i:i + 1]) for i in range(6)])
+        y_single = torch.cat([model(x[i : i + 1]) for i in range(6)])
     dim = 256 if name.endswith(("_pm", "_pmp")) else 128
     assert y.shape == (6, dim)
     if model.binary_descriptor:

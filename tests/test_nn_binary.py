@@ -37,7 +37,7 @@ def test_schedule_values():
     kn, tn = ede_schedule(n, n)
     assert tn == pytest.approx(10.0) and kn == pytest.approx(1.0)
     k, t = ede_schedule(50, n)  # t = 0.1 * 10^(0.25 * 2)
-    assert t == pytest.approx(0.1 * 10 ** 0.5) and k == pytest.approx(1 / (0.1 * 10 ** 0.5))
+    assert t == pytest.approx(0.1 * 10**0.5) and k == pytest.approx(1 / (0.1 * 10**0.5))
 
 
 def test_ede_state_set_epoch_updates_buffers():
@@ -104,7 +104,7 @@ def test_frn_tlu_numpy_reference():
     x = torch.randn(2, 3, 5, 5)
     y = tlu(frn(x)).detach().numpy()
     xn = x.numpy().astype(np.float64)
-    nu2 = (xn ** 2).mean(axis=(2, 3), keepdims=True)
+    nu2 = (xn**2).mean(axis=(2, 3), keepdims=True)
     eps = 1e-6 + np.abs(frn.eps_learned.detach().numpy())
     ref = frn.weight.detach().numpy() * xn / np.sqrt(nu2 + eps) + frn.bias.detach().numpy()
     ref = np.maximum(ref, tlu.tau.detach().numpy())

@@ -78,8 +78,9 @@ def test_extract_never_replaces_a_foreign_h5_without_overwrite(tmp_path, capsys)
     assert len(err) == 1 and "not a didymosnet features file" in err[0]
     assert _sha(out) == before
     # with --overwrite it is replaced, once the new file is complete
-    assert _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out,
-                "--overwrite", "--quiet") == 0
+    assert (
+        _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out, "--overwrite", "--quiet") == 0
+    )
     with h5py.File(out) as f:
         assert _text(f.attrs["feature"]) == "sift" and "tag_00.png" in f
     assert not partial_path(out).exists()
@@ -89,8 +90,7 @@ def test_extract_overwrite_interrupted_keeps_the_old_file(tmp_path, monkeypatch)
     import didymosnet.tools.extract as ex
 
     out = tmp_path / "f.h5"
-    assert _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "50", "--out", out,
-                "--quiet") == 0
+    assert _cli("extract", *tag_frames()[:2], "--features", "sift", "--n-features", "50", "--out", out, "--quiet") == 0
     before = _sha(out)
     calls = {"n": 0}
     real = ex.extract_image
@@ -111,8 +111,9 @@ def test_damaged_new_output_is_replaced_with_overwrite(tmp_path, capsys):
     out.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 88)  # a 96-byte header left by a kill
     assert _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out) == 2
     assert "not a didymosnet features file" in capsys.readouterr().err
-    assert _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out,
-                "--overwrite", "--quiet") == 0
+    assert (
+        _cli("extract", tag_frames()[0], "--features", "sift", "--n-features", "50", "--out", out, "--overwrite", "--quiet") == 0
+    )
     with h5py.File(out) as f:
         assert "tag_00.png" in f
 
@@ -120,8 +121,7 @@ def test_damaged_new_output_is_replaced_with_overwrite(tmp_path, capsys):
 def test_to_colmap_bad_input_keeps_the_old_database(tmp_path):
     pytest.importorskip("pycolmap")
     feats, mats, db = tmp_path / "f.h5", tmp_path / "m.h5", tmp_path / "db.db"
-    assert _cli("extract", *tag_frames()[:3], "--features", "sift", "--n-features", "200", "--out", feats,
-                "--quiet") == 0
+    assert _cli("extract", *tag_frames()[:3], "--features", "sift", "--n-features", "200", "--out", feats, "--quiet") == 0
     assert _cli("match", feats, "--exhaustive", "--out", mats, "--quiet") == 0
     assert _cli("to-colmap", feats, mats, "--database", db) == 0
     before = _sha(db)
@@ -140,8 +140,7 @@ def test_track_out_needs_overwrite(tmp_path, capsys):
     assert _cli("track", *frames, "--features", "orb", "--n-features", "200", "--out", out, "--quiet") == 2
     assert "exists; pass --overwrite" in capsys.readouterr().err
     assert out.read_bytes() == b"user data"
-    assert _cli("track", *frames, "--features", "orb", "--n-features", "200", "--out", out, "--quiet",
-                "--overwrite") == 0
+    assert _cli("track", *frames, "--features", "orb", "--n-features", "200", "--out", out, "--quiet", "--overwrite") == 0
     with h5py.File(out) as f:
         assert _text(f.attrs["feature"]) == "orb"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.h5"]  # no .partial left behind
@@ -149,8 +148,7 @@ def test_track_out_needs_overwrite(tmp_path, capsys):
 
 def test_match_out_never_replaces_a_foreign_file(tmp_path, capsys):
     feats = tmp_path / "f.h5"
-    assert _cli("extract", *tag_frames()[:2], "--features", "orb", "--n-features", "100", "--out", feats,
-                "--quiet") == 0
+    assert _cli("extract", *tag_frames()[:2], "--features", "orb", "--n-features", "100", "--out", feats, "--quiet") == 0
     out = _patch_like_file(tmp_path / "m.h5")
     before = _sha(out)
     assert _cli("match", feats, "--exhaustive", "--out", out, "--quiet") == 2

@@ -159,17 +159,15 @@ def test_sampler(built):
 
 def test_fast_variant(scenes, tmp_path):
     out = tmp_path / "fast.h5"
-    st = make_patches(scenes[:1], out, {"detector": "fast", "n_features": 400}, workers=1,
-                      progress=False, log=lambda *a: None)
+    st = make_patches(scenes[:1], out, {"detector": "fast", "n_features": 400}, workers=1, progress=False, log=lambda *a: None)
     assert st["patches"] > 30 and st["residual_px_median"] < 1.5
     with PatchDataset(out) as ds:
         lev = np.round(np.log(ds.scale) / np.log(1.2))
-        assert np.allclose(ds.scale, 1.2 ** lev, rtol=1e-4)
+        assert np.allclose(ds.scale, 1.2**lev, rtol=1e-4)
         s = load_scene(scenes[0])
         rows = np.flatnonzero(ds.image_id == s.image_ids[0])
         img = to_uint8(s.load_image(s.image_ids[0]))
-        assert np.array_equal(cut_patches(img, ds.xy[rows], 31 * ds.scale[rows], ds.angle[rows]),
-                              ds[rows])
+        assert np.array_equal(cut_patches(img, ds.xy[rows], 31 * ds.scale[rows], ds.angle[rows]), ds[rows])
 
 
 def test_no_depth_scene(tmp_path):
@@ -191,8 +189,9 @@ def test_pairs_without_correspondences_are_skipped(tmp_path):
         img, depth, mask = render_sphere_view(cam, R, t, sun)
         w.add_image(i + 1, f"{i}.png", cam, R, t, image=img, depth=depth, mask=mask)
     w.close(ext=".txt")
-    st = make_patches([tmp_path / "opp"], tmp_path / "o.h5", {"max_perspective": 180.0}, workers=1,
-                      progress=False, log=lambda *a: None)
+    st = make_patches(
+        [tmp_path / "opp"], tmp_path / "o.h5", {"max_perspective": 180.0}, workers=1, progress=False, log=lambda *a: None
+    )
     assert st["pairs"] == 3 and st["pairs_skipped"] == 2
     assert st["patches"] > 0
 
@@ -220,13 +219,10 @@ def test_interrupt_and_resume(scenes, tmp_path, monkeypatch, built):
     with pytest.raises(UserError, match="incomplete"):
         PatchDataset(partial)
     with pytest.raises(UserError, match="configuration"):
-        make_patches(scenes, out, {"n_features": 300}, resume=True, workers=1, progress=False,
-                     log=lambda *a: None)
+        make_patches(scenes, out, {"n_features": 300}, resume=True, workers=1, progress=False, log=lambda *a: None)
     calls["n"] = 0
-    monkeypatch.setattr(build_mod, "correspond_pair", lambda *a, **k: (calls.__setitem__("n", calls["n"] + 1),
-                                                                   real(*a, **k))[1])
-    make_patches(scenes, out, {"n_features": 400}, resume=True, workers=1, progress=False,
-                 log=lambda *a: None)
+    monkeypatch.setattr(build_mod, "correspond_pair", lambda *a, **k: (calls.__setitem__("n", calls["n"] + 1), real(*a, **k))[1])
+    make_patches(scenes, out, {"n_features": 400}, resume=True, workers=1, progress=False, log=lambda *a: None)
     assert calls["n"] == 15 - 6  # only the unfinished pairs of scene 2 were matched
     assert out.exists() and not partial.exists()
     ref_path, _ = built
@@ -237,8 +233,7 @@ def test_interrupt_and_resume(scenes, tmp_path, monkeypatch, built):
 
 def test_cli(scenes, tmp_path, capsys):
     out = tmp_path / "c.h5"
-    rc = main(["make-patches", str(scenes[0]), "--out", str(out), "--n-features", "300",
-               "--workers", "1", "--quiet"])
+    rc = main(["make-patches", str(scenes[0]), "--out", str(out), "--n-features", "300", "--workers", "1", "--quiet"])
     assert rc == 0 and out.exists()
     txt = capsys.readouterr().out
     for r in ("not_found", "occluded", "outside_mask", "scale_mismatch", "not_bijective"):

@@ -66,8 +66,10 @@ def test_no_torch_import():
     import subprocess
     import sys
 
-    code = ("import sys, didymosnet.features, didymosnet.patches, didymosnet.patches.build, "
-            "didymosnet.commands.make_patches; assert 'torch' not in sys.modules, 'torch imported'")
+    code = (
+        "import sys, didymosnet.features, didymosnet.patches, didymosnet.patches.build, "
+        "didymosnet.commands.make_patches; assert 'torch' not in sys.modules, 'torch imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -16,11 +16,13 @@ def _model(rng):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         q *= np.sign(q[0])
-        imgs[i] = colmap.ColmapImage(i, q, rng.normal(size=3), 0, f"img_{i}.png",
-                                     rng.uniform(0, 60, (4, 2)), np.array([0, 1, -1, 2]))
+        imgs[i] = colmap.ColmapImage(
+            i, q, rng.normal(size=3), 0, f"img_{i}.png", rng.uniform(0, 60, (4, 2)), np.array([0, 1, -1, 2])
+        )
     for p in range(3):
-        pts[p] = colmap.ColmapPoint3D(p, rng.normal(size=3), np.array([1, 2, 3], np.uint8), 0.25,
-                                      np.array([0, 1]), np.array([p, p]))
+        pts[p] = colmap.ColmapPoint3D(
+            p, rng.normal(size=3), np.array([1, 2, 3], np.uint8), 0.25, np.array([0, 1]), np.array([p, p])
+        )
     return colmap.ColmapModel(cams, imgs, pts)
 
 
@@ -70,8 +72,15 @@ def test_quaternion_roundtrip():
 def _scene(tmp_path):
     cam = Camera(16, 12, 20.0, 20.0, 8.0, 6.0)
     w = SceneWriter(tmp_path, body="test", unit="km")
-    w.add_image(0, "a.png", cam, np.eye(3), np.array([0, 0, 5.0]), image=np.zeros((12, 16), np.uint8),
-                depth=np.full((12, 16), 5.0, np.float32))
+    w.add_image(
+        0,
+        "a.png",
+        cam,
+        np.eye(3),
+        np.array([0, 0, 5.0]),
+        image=np.zeros((12, 16), np.uint8),
+        depth=np.full((12, 16), 5.0, np.float32),
+    )
     w.close()
     return tmp_path
 

@@ -18,14 +18,12 @@ from didymosnet.scenes.shapes import BODIES, load_shape
 @pytest.fixture(scope="module")
 def bennu_scene(tmp_path_factory):
     out = tmp_path_factory.mktemp("scenes") / "bennu"
-    render_scene("bennu", out, 5, seed=1, conf=RenderConf(size=256, points_per_image=100), workers=2,
-                 progress=False)
+    render_scene("bennu", out, 5, seed=1, conf=RenderConf(size=256, points_per_image=100), workers=2, progress=False)
     return out
 
 
 def _digest(root: Path) -> dict:
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
 def test_scene_complete(bennu_scene):
@@ -73,8 +71,7 @@ def test_determinism_and_workers(tmp_path):
 
 
 def test_16bit_and_no_detail(tmp_path):
-    render_scene("phobos", tmp_path / "p", 2, seed=0, conf=RenderConf(size=48, bits=16, detail=False),
-                 workers=1, progress=False)
+    render_scene("phobos", tmp_path / "p", 2, seed=0, conf=RenderConf(size=48, bits=16, detail=False), workers=1, progress=False)
     s = load_scene(tmp_path / "p")
     img = s.load_image(0)
     assert img.dtype == np.uint16 and img.max() > 255
@@ -160,8 +157,9 @@ def test_cli_truncated_model_and_bad_png(bennu_scene, tmp_path, capsys):
     shutil.copy(bennu_scene / "images.bin", p)
     (root / "images" / "000001.png").write_bytes(b"\x89PNG broken")
     sheet = tmp_path / "sheet.png"
-    assert main(["render", "--scene", str(root), "--mesh", "bennu", "--depth-only", "--quiet",
-                 "--contact-sheet", str(sheet)]) == 2
+    assert (
+        main(["render", "--scene", str(root), "--mesh", "bennu", "--depth-only", "--quiet", "--contact-sheet", str(sheet)]) == 2
+    )
     assert "000001.png" in capsys.readouterr().err
 
 
@@ -192,12 +190,13 @@ def test_render_pool_after_parallel_opencv_does_not_hang(tmp_path):
     import subprocess
     import sys
 
-    code = ("import cv2, numpy as np, sys; cv2.setNumThreads(2); "
-            "cv2.SIFT_create(500).detect(np.random.default_rng(0).integers(0, 255, (512, 512), dtype=np.uint8), None); "
-            "from didymosnet.scenes.render import RenderConf, render_scene; "
-            "render_scene('bennu', sys.argv[1], 2, seed=1, conf=RenderConf(size=64), workers=2, progress=False); "
-            "print(cv2.getNumThreads())")
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s")], capture_output=True, text=True,
-                         timeout=240)
+    code = (
+        "import cv2, numpy as np, sys; cv2.setNumThreads(2); "
+        "cv2.SIFT_create(500).detect(np.random.default_rng(0).integers(0, 255, (512, 512), dtype=np.uint8), None); "
+        "from didymosnet.scenes.render import RenderConf, render_scene; "
+        "render_scene('bennu', sys.argv[1], 2, seed=1, conf=RenderConf(size=64), workers=2, progress=False); "
+        "print(cv2.getNumThreads())"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s")], capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stderr[-500:]
     assert out.stdout.split()[-1] == "2"  # the caller's OpenCV threads are restored

@@ -8,8 +8,24 @@ torch = pytest.importorskip("torch")
 from didymosnet.errors import UserError  # noqa: E402
 from didymosnet.models.superpoint import SuperPoint, load_weights, simple_nms  # noqa: E402
 
-V1_KEYS = [f"{n}.{p}" for n in ("conv1a", "conv1b", "conv2a", "conv2b", "conv3a", "conv3b", "conv4a", "conv4b",
-                                 "convPa", "convPb", "convDa", "convDb") for p in ("weight", "bias")]
+V1_KEYS = [
+    f"{n}.{p}"
+    for n in (
+        "conv1a",
+        "conv1b",
+        "conv2a",
+        "conv2b",
+        "conv3a",
+        "conv3b",
+        "conv4a",
+        "conv4b",
+        "convPa",
+        "convPb",
+        "convDa",
+        "convDb",
+    )
+    for p in ("weight", "bias")
+]
 
 
 def _image(seed=0):

@@ -22,8 +22,7 @@ def patch_file(tmp_path_factory):
 def conf(path, model="didymosnet", epochs=4, **train):
     t = {"epochs": epochs, "batch_pairs": 64, "threads": 2, "seed": 3}
     t.update(train)
-    return resolve_config({"model": model, "data": {"train": str(path), "val_fraction": 0.2, "val_pairs": 300},
-                           "train": t})
+    return resolve_config({"model": model, "data": {"train": str(path), "val_fraction": 0.2, "val_pairs": 300}, "train": t})
 
 
 @pytest.mark.parametrize("model", ["didymosnet", "didymosnet_pm"])
@@ -53,18 +52,17 @@ def test_short_run_learns(patch_file, tmp_path, model):
 def test_resume_reproduces_uninterrupted_run(patch_file, tmp_path):
     # one thread: with two, this comparison failed once in six runs (atol=0; cause not yet found,
     # see the closing note of the training issue)
-    full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "a",
-                   progress=False)
+    full = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "a", progress=False)
     full.fit()
     # "killed" after epoch 1: only the epoch-1 checkpoint exists when the run restarts
-    part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b",
-                   progress=False)
+    part = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b", progress=False)
     part.train_epoch()
     part.epoch = 1
     (tmp_path / "b").mkdir()
     torch.save(part.state(), tmp_path / "b" / "checkpoint.pt")
-    resumed = Trainer(conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b",
-                      progress=False)
+    resumed = Trainer(
+        conf(patch_file, "didymosnet_pmp", epochs=2, max_steps_per_epoch=3, threads=1), tmp_path / "b", progress=False
+    )
     resumed.fit(resume=True)
     sa, sb = full.model.state_dict(), resumed.model.state_dict()
     for k in sa:
@@ -82,7 +80,9 @@ def test_config_errors(tmp_path, patch_file):
     bad.write_text("model: [unclosed\n")
     assert main(["train", str(bad)]) == 2
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(f"model: didymosnet_pmp\ndata: {{train: {patch_file}, val_pairs: 100}}\n"
-                   "train: {epochs: 1, batch_pairs: 64, max_steps_per_epoch: 2}\n")
+    cfg.write_text(
+        f"model: didymosnet_pmp\ndata: {{train: {patch_file}, val_pairs: 100}}\n"
+        "train: {epochs: 1, batch_pairs: 64, max_steps_per_epoch: 2}\n"
+    )
     assert main(["train", str(cfg), "--run-dir", str(tmp_path / "r"), "--quiet"]) == 0
     assert (tmp_path / "r" / "model.pt").is_file()

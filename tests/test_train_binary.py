@@ -34,8 +34,11 @@ def float_weights(tmp_path_factory):
 
 
 def conf(path, model, **extra):
-    c = {"model": model, "data": {"train": str(path), "val_fraction": 0.2, "val_pairs": 300},
-         "train": {"epochs": 1, "batch_pairs": 64, "threads": 1, "seed": 3, "max_steps_per_epoch": 2}}
+    c = {
+        "model": model,
+        "data": {"train": str(path), "val_fraction": 0.2, "val_pairs": 300},
+        "train": {"epochs": 1, "batch_pairs": 64, "threads": 1, "seed": 3, "max_steps_per_epoch": 2},
+    }
     for k, v in extra.items():
         c[k] = v
     return resolve_config(c)
@@ -114,6 +117,7 @@ def test_distillation_loss_zero_on_target_and_has_gradient():
     assert float(distillation_loss(t, t, binary=False)) < 1e-8
     x = torch.randn(16, 64, requires_grad=True)
     from didymosnet.nn import BinarySign
+
     loss = distillation_loss(BinarySign()(x), t, binary=True)
     loss.backward()
     assert float(loss.detach()) > 0 and float(x.grad.abs().sum()) > 0
@@ -130,11 +134,14 @@ def test_descriptor_health_flags_collapse():
     assert h["collapsed"] and h["distinct"] < 0.01 and h["bit_balance"] < 0.05
 
 
-def test_distilled_warm_run_logs_terms_and_never_keeps_a_collapsed_epoch(patch_file, float_weights, tmp_path,
-                                                                          monkeypatch):
+def test_distilled_warm_run_logs_terms_and_never_keeps_a_collapsed_epoch(patch_file, float_weights, tmp_path, monkeypatch):
     path, _ = float_weights
-    c = conf(patch_file, "didymosnet_pm", init={"weights": str(path)},
-             distill={"weight": 1.0, "teacher": "didymosnet", "weights": str(path)})
+    c = conf(
+        patch_file,
+        "didymosnet_pm",
+        init={"weights": str(path)},
+        distill={"weight": 1.0, "teacher": "didymosnet", "weights": str(path)},
+    )
     tr = Trainer(c, tmp_path / "run", progress=False)
     assert tr.teacher_desc.shape == (len(tr.train_set), 128)
     tr.fit()
@@ -143,8 +150,8 @@ def test_distilled_warm_run_logs_terms_and_never_keeps_a_collapsed_epoch(patch_f
     assert (tmp_path / "run/model.pt").is_file()
     # a collapsed epoch is reported and not written as model.pt
     import didymosnet.train.trainer as T
-    monkeypatch.setattr(T, "validate", lambda *a, **k: {"fpr95": 1.0, "distinct": 0.01, "bit_balance": 0.0,
-                                                       "collapsed": True})
+
+    monkeypatch.setattr(T, "validate", lambda *a, **k: {"fpr95": 1.0, "distinct": 0.01, "bit_balance": 0.0, "collapsed": True})
     tr2 = Trainer(conf(patch_file, "didymosnet_pm"), tmp_path / "run2", progress=False)
     tr2.fit()
     assert not (tmp_path / "run2/model.pt").exists()
@@ -152,12 +159,18 @@ def test_distilled_warm_run_logs_terms_and_never_keeps_a_collapsed_epoch(patch_f
     assert row["collapsed"] is True
 
 
-@pytest.mark.parametrize("bad, match", [({"train": {"lr": "abc"}}, "lr"), ({"train": {"lr": -1}}, "lr"),
-                                        ({"train": {"batch_pairs": 0}}, "batch_pairs"),
-                                        ({"train": {"threads": -1}}, "threads"),
-                                        ({"data": {"val_pairs": 0}}, "val_pairs"),
-                                        ({"train": {"epochs": "abc"}}, "epochs"),
-                                        ({"distill": {"weight": -1}}, "distill.weight")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"train": {"lr": "abc"}}, "lr"),
+        ({"train": {"lr": -1}}, "lr"),
+        ({"train": {"batch_pairs": 0}}, "batch_pairs"),
+        ({"train": {"threads": -1}}, "threads"),
+        ({"data": {"val_pairs": 0}}, "val_pairs"),
+        ({"train": {"epochs": "abc"}}, "epochs"),
+        ({"distill": {"weight": -1}}, "distill.weight"),
+    ],
+)
 def test_config_values_checked(bad, match):
     with pytest.raises(UserError, match=match):
         resolve_config(bad)

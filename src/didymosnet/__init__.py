@@ -14,14 +14,29 @@ works on a flight-like install without it.
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "UserError", "load_model", "list_models", "get_extractor", "make_extractor",
-           "list_features", "load_describer", "Features"]
+__all__ = [
+    "__version__",
+    "UserError",
+    "load_model",
+    "list_models",
+    "get_extractor",
+    "make_extractor",
+    "list_features",
+    "load_describer",
+    "Features",
+]
 
 from .errors import UserError
 
-_LAZY = {"load_model": "models.zoo", "list_models": "models.zoo", "get_extractor": "extractors",
-         "make_extractor": "extractors", "list_features": "extractors", "load_describer": "extractors",
-         "Features": "extractors"}
+_LAZY = {
+    "load_model": "models.zoo",
+    "list_models": "models.zoo",
+    "get_extractor": "extractors",
+    "make_extractor": "extractors",
+    "list_features": "extractors",
+    "load_describer": "extractors",
+    "Features": "extractors",
+}
 
 
 def __getattr__(name):

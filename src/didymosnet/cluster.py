@@ -75,14 +75,14 @@ def client_for(spec, log=print):
     cluster = None
     try:
         if kind == "local":
-            cluster = distributed.LocalCluster(n_workers=val, threads_per_worker=1, processes=True,
-                                               dashboard_address=":0", silence_logs=40)
+            cluster = distributed.LocalCluster(
+                n_workers=val, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
+            )
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(val, timeout="30s")
     except (OSError, TimeoutError) as e:
-        raise UserError(f"--cluster {spec}: cannot connect ({type(e).__name__}: {str(e).splitlines()[0][:120]})") \
-            from None
+        raise UserError(f"--cluster {spec}: cannot connect ({type(e).__name__}: {str(e).splitlines()[0][:120]})") from None
     try:
         link = getattr(client, "dashboard_link", None)
         n = len(client.scheduler_info().get("workers", {}))
@@ -102,8 +102,9 @@ def run_tasks(client, fn, args_list: list[tuple], desc: str, progress: bool = Tr
 
     futs = {}
     for k, args in enumerate(args_list):
-        f = client.submit(fn, *args, pure=False, retries=RETRIES, key=f"{desc.replace(' ', '-')}-{k}-{os.getpid()}-"
-                          f"{id(args_list)}")
+        f = client.submit(
+            fn, *args, pure=False, retries=RETRIES, key=f"{desc.replace(' ', '-')}-{k}-{os.getpid()}-{id(args_list)}"
+        )
         futs[f] = k
     bar = tqdm(total=len(futs), desc=desc, disable=not progress, leave=False, unit=unit)
     try:

@@ -94,9 +94,14 @@ def count(model: nn.Module, name: str | None = None) -> Complexity:
     binary = bool(getattr(model, "binary_descriptor", False))
     return Complexity(
         name=name or getattr(model, "name", type(model).__name__),
-        params=params, binary_params=binary_params, size_kb=bits / 8 / 1024, mflops=flops / 1e6,
+        params=params,
+        binary_params=binary_params,
+        size_kb=bits / 8 / 1024,
+        mflops=flops / 1e6,
         descriptor=f"binary{out.shape[1]}" if binary else f"float{out.shape[1]}",
-        fp_macs=fp_macs, binary_macs=bin_macs, norm_flops=norm_flops,
+        fp_macs=fp_macs,
+        binary_macs=bin_macs,
+        norm_flops=norm_flops,
     )
 
 

@@ -22,8 +22,20 @@ from pathlib import Path
 
 import numpy as np
 
-LOADERS = ("image", "frames", "fits", "dnet", "colmap_bin", "colmap_txt", "scene_json", "depth", "weights",
-           "patch_h5", "features_h5", "config_yaml")
+LOADERS = (
+    "image",
+    "frames",
+    "fits",
+    "dnet",
+    "colmap_bin",
+    "colmap_txt",
+    "scene_json",
+    "depth",
+    "weights",
+    "patch_h5",
+    "features_h5",
+    "config_yaml",
+)
 
 
 # ------------------------------------------------------------------------------------------ seeds
@@ -56,8 +68,9 @@ def make_seeds(root: Path) -> dict[str, Path]:
     seeds["weights"] = _seed_weights(root / "seed.pt")
     seeds["patch_h5"] = _seed_patches(root / "seed_patches.h5")
     seeds["features_h5"] = _seed_features(root / "seed_feats.h5", img)
-    (root / "seed.yaml").write_text("model: didymosnet\ndata:\n  train: x.h5\n  val_pairs: 100\n"
-                                    "train:\n  epochs: 2\n  lr: 0.001\n  batch_pairs: 64\n")
+    (root / "seed.yaml").write_text(
+        "model: didymosnet\ndata:\n  train: x.h5\n  val_pairs: 100\ntrain:\n  epochs: 2\n  lr: 0.001\n  batch_pairs: 64\n"
+    )
     seeds["config_yaml"] = root / "seed.yaml"
     return seeds
 
@@ -86,10 +99,22 @@ def _seed_colmap(root: Path) -> tuple[Path, Path]:
 
     cams = {1: C.ColmapCamera(1, "PINHOLE", 40, 48, np.array([50.0, 50.0, 20.0, 24.0]))}
     xys = np.array([[10.5, 12.5], [20.5, 30.5]])
-    imgs = {i: C.ColmapImage(i, np.array([1.0, 0, 0, 0]), np.array([0, 0, 5.0 + i]), 1, f"im{i}.png", xys,
-                             np.array([1, -1], np.int64)) for i in (1, 2)}
-    pts = {1: C.ColmapPoint3D(1, np.array([0.1, 0.2, 0.3]), np.array([128, 128, 128], np.uint8), 0.5,
-                              np.array([1, 2], np.int32), np.array([0, 0], np.int32))}
+    imgs = {
+        i: C.ColmapImage(
+            i, np.array([1.0, 0, 0, 0]), np.array([0, 0, 5.0 + i]), 1, f"im{i}.png", xys, np.array([1, -1], np.int64)
+        )
+        for i in (1, 2)
+    }
+    pts = {
+        1: C.ColmapPoint3D(
+            1,
+            np.array([0.1, 0.2, 0.3]),
+            np.array([128, 128, 128], np.uint8),
+            0.5,
+            np.array([1, 2], np.int32),
+            np.array([0, 0], np.int32),
+        )
+    }
     model = C.ColmapModel(cams, imgs, pts)
     b, t = root / "colmap_bin", root / "colmap_txt"
     b.mkdir(exist_ok=True)
@@ -111,13 +136,19 @@ def _seed_patches(path: Path) -> Path:
         w = PatchWriter(f, create=True)
         w.add_images(0, np.array([1, 2]), np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), ["a.png", "b.png"])
         n = 6
-        w.add_patches(rng.integers(0, 256, (n, 32, 32), dtype=np.uint8), track=np.repeat(np.arange(3), 2),
-                      image_index=np.tile([0, 1], 3), scene=np.zeros(n), image_id=np.tile([1, 2], 3),
-                      xy=rng.random((n, 2)).astype(np.float32) * 30, scale=np.ones(n, np.float32),
-                      angle=np.zeros(n, np.float32), gsd=np.ones(n, np.float32))
+        w.add_patches(
+            rng.integers(0, 256, (n, 32, 32), dtype=np.uint8),
+            track=np.repeat(np.arange(3), 2),
+            image_index=np.tile([0, 1], 3),
+            scene=np.zeros(n),
+            image_id=np.tile([1, 2], 3),
+            xy=rng.random((n, 2)).astype(np.float32) * 30,
+            scale=np.ones(n, np.float32),
+            angle=np.zeros(n, np.float32),
+            gsd=np.ones(n, np.float32),
+        )
         w.add_edges(a=np.array([0]), b=np.array([1]), residual=np.array([0.1]), perspective=np.array([5.0]))
-        f.attrs.update({"format": FORMAT, "version": FORMAT_VERSION, "complete": True, "config": "{}",
-                        "stats": "{}"})
+        f.attrs.update({"format": FORMAT, "version": FORMAT_VERSION, "complete": True, "config": "{}", "stats": "{}"})
     return path
 
 
@@ -130,8 +161,9 @@ def _seed_features(path: Path, img) -> Path:
         h5files.write_header(f, "orb", ext.version)
         for name, im in (("a.png", img), ("b.png", np.ascontiguousarray(img[:, ::-1]))):
             ft = ext(im)
-            h5files.write_features(f, name, ft.keypoints.xy, ft.keypoints.scale, ft.keypoints.score, ft.descriptors,
-                                   (im.shape[1], im.shape[0]))
+            h5files.write_features(
+                f, name, ft.keypoints.xy, ft.keypoints.scale, ft.keypoints.score, ft.descriptors, (im.shape[1], im.shape[0])
+            )
     return path
 
 
@@ -143,18 +175,18 @@ def _bytes_mutant(data: bytes, rng) -> bytes:
         for _ in range(int(rng.integers(1, 9))):
             b[int(rng.integers(len(b)))] = int(rng.integers(256))
     elif kind == 1 and len(b):  # truncate
-        b = b[:int(rng.integers(len(b)))]
+        b = b[: int(rng.integers(len(b)))]
     elif kind == 2:  # insert bytes
         pos = int(rng.integers(len(b) + 1))
         b[pos:pos] = bytes(rng.integers(0, 256, int(rng.integers(1, 64)), dtype=np.uint8))
     else:  # overwrite a run with an extreme integer
         if len(b) >= 8:
             pos = int(rng.integers(len(b) - 4))
-            b[pos:pos + 4] = int(rng.choice([0, 1, 0x7FFFFFFF, 0xFFFFFFFF, 0x80000000])).to_bytes(4, "little")
+            b[pos : pos + 4] = int(rng.choice([0, 1, 0x7FFFFFFF, 0xFFFFFFFF, 0x80000000])).to_bytes(4, "little")
     return bytes(b)
 
 
-_EXTREME = [0, -1, 1, 2, 7, 31, 33, 2 ** 31 - 1, -(2 ** 31), 10 ** 12, 0.5, None, "x", [], {}]
+_EXTREME = [0, -1, 1, 2, 7, 31, 33, 2**31 - 1, -(2**31), 10**12, 0.5, None, "x", [], {}]
 
 
 def _json_mutant(obj, rng):
@@ -195,8 +227,8 @@ def _dnet_structured(data: bytes, rng) -> bytes:
     from .engine import format as fmt
 
     _, _, hlen, plen = fmt._PRE.unpack_from(data)
-    hdr = json.loads(data[fmt._PRE.size:fmt._PRE.size + hlen].decode())
-    payload = data[fmt._PRE.size + hlen:fmt._PRE.size + hlen + plen]
+    hdr = json.loads(data[fmt._PRE.size : fmt._PRE.size + hlen].decode())
+    payload = data[fmt._PRE.size + hlen : fmt._PRE.size + hlen + plen]
     hdr = _json_mutant(hdr, rng)
     h = json.dumps(hdr, separators=(",", ":")).encode()
     body = fmt._PRE.pack(fmt.MAGIC, fmt.VERSION, len(h), len(payload)) + h + payload
@@ -288,7 +320,7 @@ def mutants(loader: str, seed_path: Path, out_dir: Path, n: int, seed: int = 0) 
 
 def _fits_header_mutant(data: bytes, rng) -> bytes:
     """A FITS file with one header card's value replaced (NAXISn huge, missing, BITPIX odd…)."""
-    cards = [data[i:i + 80] for i in range(0, 2880, 80)]
+    cards = [data[i : i + 80] for i in range(0, 2880, 80)]
     keys = [i for i, c in enumerate(cards) if c[:8].strip() in (b"NAXIS", b"NAXIS1", b"NAXIS2", b"BITPIX")]
     i = keys[int(rng.integers(len(keys)))]
     key = cards[i][:8]
@@ -397,8 +429,13 @@ def run_batch(loader: str, paths: list[Path], timeout: float) -> dict:
         listfile.write_text("\n".join(str(p) for p in todo))
         t0 = time.monotonic()
         try:
-            proc = subprocess.run([sys.executable, "-m", "didymosnet.fuzzing", loader, str(listfile)],
-                                  capture_output=True, text=True, timeout=timeout, env=env)
+            proc = subprocess.run(
+                [sys.executable, "-m", "didymosnet.fuzzing", loader, str(listfile)],
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+                env=env,
+            )
             out, rc, hung = proc.stdout, proc.returncode, False
         except subprocess.TimeoutExpired as e:
             out = (e.stdout.decode() if isinstance(e.stdout, bytes) else e.stdout) or ""

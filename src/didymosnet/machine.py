@@ -21,8 +21,11 @@ def cpu_name() -> str:
 
 def machine_description() -> str:
     """CPU, logical cores, OS, Python, and the versions of torch/OpenCV/numba if already imported."""
-    parts = [f"{cpu_name()}, {os.cpu_count()} logical CPUs", f"{platform.system()} {platform.release()}",
-             f"python {platform.python_version()}"]
+    parts = [
+        f"{cpu_name()}, {os.cpu_count()} logical CPUs",
+        f"{platform.system()} {platform.release()}",
+        f"python {platform.python_version()}",
+    ]
     for mod in ("torch", "cv2", "numba"):
         m = sys.modules.get(mod)
         if m is not None and hasattr(m, "__version__"):

@@ -55,8 +55,9 @@ def pose_auc(errors_deg, thresholds=(5.0, 10.0, 20.0)) -> list[float]:
     return aucs
 
 
-def sample_eval_pairs(track: np.ndarray, n_pairs: int, seed: int = 0, perspective_fn=None,
-                      max_perspective: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_eval_pairs(
+    track: np.ndarray, n_pairs: int, seed: int = 0, perspective_fn=None, max_perspective: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``n_pairs`` matching and ``n_pairs`` non-matching patch index pairs, fixed by ``seed``.
 
     Positives: two distinct patches of one track (within ``max_perspective`` if

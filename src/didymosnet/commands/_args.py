@@ -15,8 +15,7 @@ def _num(kind, lo=None, hi=None, lo_open=False, hi_open=False, what=""):
         try:
             v = kind(s)
         except (TypeError, ValueError):
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, got {s!r}") \
-                from None
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, got {s!r}") from None
         if isinstance(v, float) and not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"must be a finite number, got {s!r}")
         if lo is not None and (v < lo or (lo_open and v == lo)):
@@ -80,8 +79,10 @@ def default_of(obj, name: str):
     return inspect.signature(obj).parameters[name].default
 
 
-MASK_HELP = ("mask image (nonzero = use), 'tag' (the built-in TAGSAM arm mask) or 'none'; default: 'tag' for "
-             "the bundled TAG data, else none (the same rule in extract, match-images and track)")
+MASK_HELP = (
+    "mask image (nonzero = use), 'tag' (the built-in TAGSAM arm mask) or 'none'; default: 'tag' for "
+    "the bundled TAG data, else none (the same rule in extract, match-images and track)"
+)
 
 
 def resolve_mask(spec, inputs):

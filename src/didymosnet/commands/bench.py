@@ -38,15 +38,24 @@ def run(args) -> int:
         raise UserError(f"unknown row(s) {bad}; valid: {', '.join(names)}")
     if args.ns and min(args.ns) < 1:
         raise UserError("--ns must be positive")
-    res = run_benchmark(threads=args.threads, repeats=args.repeats, ns=tuple(args.ns or NS), image=args.image,
-                        rows=args.rows, log=lambda m: print(m, file=sys.stderr))
+    res = run_benchmark(
+        threads=args.threads,
+        repeats=args.repeats,
+        ns=tuple(args.ns or NS),
+        image=args.image,
+        rows=args.rows,
+        log=lambda m: print(m, file=sys.stderr),
+    )
     res["ratios"] = ratios(res)
     from ..engine._kernels import kernel_target
 
     kt = kernel_target()
-    print(f"machine: {res['machine']}\nimage: {res['image']}\nengine kernels: numba target {kt['cpu_name']!r}"
-          f"{' (forced)' if kt['forced'] else ''}, popcount: {kt['popcount']}"
-          + (f"\nwarning: {kt['warning']}" if kt.get("warning") else "") + "\n")
+    print(
+        f"machine: {res['machine']}\nimage: {res['image']}\nengine kernels: numba target {kt['cpu_name']!r}"
+        f"{' (forced)' if kt['forced'] else ''}, popcount: {kt['popcount']}"
+        + (f"\nwarning: {kt['warning']}" if kt.get("warning") else "")
+        + "\n"
+    )
     print(format_markdown(res))
     print("\n" + "\n".join(f"{k}: {v}" for k, v in res["ratios"].items()))
     if args.json:

@@ -27,11 +27,13 @@ from ._args import positive_int
 def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("didymosnet-demo"), help="output folder (default ./didymosnet-demo)")
     p.add_argument("--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: shipped)")
-    p.add_argument("--n-features", type=positive_int, default=DEMO_N_FEATURES,
-                   help="keypoints per image (default %(default)s)")
+    p.add_argument("--n-features", type=positive_int, default=DEMO_N_FEATURES, help="keypoints per image (default %(default)s)")
     p.add_argument("--fast", action="store_true", help="3 frames, 500 keypoints (CI smoke test)")
-    p.add_argument("--random-weights", action="store_true",
-                   help="run DidymosNet rows with UNTRAINED weights when none are shipped (pipeline test only)")
+    p.add_argument(
+        "--random-weights",
+        action="store_true",
+        help="run DidymosNet rows with UNTRAINED weights when none are shipped (pipeline test only)",
+    )
     p.add_argument("--no-render", action="store_true", help="skip the rendered Bennu pair with ground truth")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -42,10 +44,19 @@ def run(args) -> int:
     from ..demo import format_table, run_demo
 
     t = time.perf_counter()
-    r = run_demo(args.out, args.fast, args.weights, args.random_weights, args.n_features, progress=not args.quiet,
-                 render=not args.no_render)
-    print(f"OSIRIS-REx SamCam TAG frames ({'3' if args.fast else '9'} frames, TAGSAM arm masked), "
-          "consecutive pairs, mutual NN + F-RANSAC 5 px:")
+    r = run_demo(
+        args.out,
+        args.fast,
+        args.weights,
+        args.random_weights,
+        args.n_features,
+        progress=not args.quiet,
+        render=not args.no_render,
+    )
+    print(
+        f"OSIRIS-REx SamCam TAG frames ({'3' if args.fast else '9'} frames, TAGSAM arm masked), "
+        "consecutive pairs, mutual NN + F-RANSAC 5 px:"
+    )
     print(format_table(r["rows"]))
     if r["gt_rows"]:
         from ..demo import RENDER, format_gt_table
@@ -55,7 +66,9 @@ def run(args) -> int:
     for n in r["notes"]:
         print(f"note: {n}")
     label, s = r["tracks"]
-    print(f"tracks ({label}): {s['n_tracks']} tracks >= 2 frames, mean length {s['mean_length']:.1f}, "
-          f"max {s['max_length']} of {s['n_frames']} frames")
+    print(
+        f"tracks ({label}): {s['n_tracks']} tracks >= 2 frames, mean length {s['mean_length']:.1f}, "
+        f"max {s['max_length']} of {s['n_frames']} frames"
+    )
     print("wrote " + ", ".join(str(f) for f in r["files"]) + f"  ({time.perf_counter() - t:.0f} s)")
     return 0

@@ -37,15 +37,24 @@ def add_arguments(p):
     g.add_argument("--weights", help="weights file (one learned model only)")
     g.add_argument("--weights-dir", help="directory with <model>.pt (default: the shipped weights)")
     pp.add_argument("--train-body", help="training body of the weights (default: from the weights metadata)")
-    pp.add_argument("--n-pairs", type=positive_int, default=50_000,
-                    help="matching and as many non-matching pairs (default 50000)")
+    pp.add_argument(
+        "--n-pairs", type=positive_int, default=50_000, help="matching and as many non-matching pairs (default 50000)"
+    )
     pp.add_argument("--seed", type=int, default=0)
-    pp.add_argument("--max-perspective", type=angle_deg, default=None,
-                    help="perspective limit for matching pairs, deg (default: the dataset's own, 60)")
+    pp.add_argument(
+        "--max-perspective",
+        type=angle_deg,
+        default=None,
+        help="perspective limit for matching pairs, deg (default: the dataset's own, 60)",
+    )
     pp.add_argument("--all-bodies", action="store_true", help="also test learned models on their training body")
-    pp.add_argument("--backend", choices=["engine", "torch"], default=None,
-                    help="run learned nets in the deploy engine or in PyTorch (default: engine for nets with "
-                         "binary layers, torch otherwise; both give the same FPR95)")
+    pp.add_argument(
+        "--backend",
+        choices=["engine", "torch"],
+        default=None,
+        help="run learned nets in the deploy engine or in PyTorch (default: engine for nets with "
+        "binary layers, torch otherwise; both give the same FPR95)",
+    )
     pp.add_argument("--json", metavar="OUT", required=True)
     pp.add_argument("--table", metavar="OUT.md", help="also write the Table 1 layout as Markdown")
 
@@ -58,16 +67,33 @@ def add_arguments(p):
     sp.add_argument("--plots", metavar="DIR", help="write qualitative figures (Figures 3-4 style) here")
     sp.add_argument("--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: shipped)")
     sp.add_argument("--superpoint-weights", metavar="FILE", help="SuperPoint weights; without, SuperPoint is n/a")
-    sp.add_argument("--max-pairs", type=nonneg_int, default=default_of(StereoConf, "max_pairs"),
-                    help="pairs per scene, 0 = all (default %(default)s)")
-    sp.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
-                    "(a running scheduler; workers need the same paths); docs/cluster.md")
-    sp.add_argument("--max-perspective", type=angle_deg, default=default_of(StereoConf, "max_perspective"),
-                    help="deg (default %(default)s)")
-    sp.add_argument("--min-overlap", type=float, default=default_of(StereoConf, "min_overlap"),
-                    help="covisible fraction (default %(default)s)")
-    sp.add_argument("--ransac-iters", type=positive_int, default=default_of(StereoConf, "ransac_iters"),
-                    help="RANSAC iteration cap (default %(default)s, OpenCV's)")
+    sp.add_argument(
+        "--max-pairs",
+        type=nonneg_int,
+        default=default_of(StereoConf, "max_pairs"),
+        help="pairs per scene, 0 = all (default %(default)s)",
+    )
+    sp.add_argument(
+        "--cluster",
+        metavar="SPEC",
+        help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
+        "(a running scheduler; workers need the same paths); docs/cluster.md",
+    )
+    sp.add_argument(
+        "--max-perspective", type=angle_deg, default=default_of(StereoConf, "max_perspective"), help="deg (default %(default)s)"
+    )
+    sp.add_argument(
+        "--min-overlap",
+        type=float,
+        default=default_of(StereoConf, "min_overlap"),
+        help="covisible fraction (default %(default)s)",
+    )
+    sp.add_argument(
+        "--ransac-iters",
+        type=positive_int,
+        default=default_of(StereoConf, "ransac_iters"),
+        help="RANSAC iteration cap (default %(default)s, OpenCV's)",
+    )
     sp.add_argument("--seed", type=int, default=default_of(StereoConf, "seed"))
     sp.add_argument("--cache", metavar="DIR", help="feature cache root (default: next to --json)")
 
@@ -83,11 +109,21 @@ def run(args) -> int:
 
         if args.n_pairs < 1:
             raise UserError("--n-pairs must be >= 1")
-        res = patches.main(args.datasets, args.models, json_out=args.json, table_out=args.table,
-                           weights=args.weights, weights_dir=args.weights_dir, train_body=args.train_body,
-                           n_pairs=args.n_pairs, seed=args.seed, max_perspective=args.max_perspective,
-                           cross_body=not args.all_bodies, log=lambda m: print(m, file=sys.stderr),
-                           backend=args.backend)
+        res = patches.main(
+            args.datasets,
+            args.models,
+            json_out=args.json,
+            table_out=args.table,
+            weights=args.weights,
+            weights_dir=args.weights_dir,
+            train_body=args.train_body,
+            n_pairs=args.n_pairs,
+            seed=args.seed,
+            max_perspective=args.max_perspective,
+            cross_body=not args.all_bodies,
+            log=lambda m: print(m, file=sys.stderr),
+            backend=args.backend,
+        )
         print(patches.format_table(res), end="")
         return 0
     if args.eval_what == "stereo":
@@ -98,15 +134,26 @@ def run(args) -> int:
             raise UserError("--n-features must be positive")
         if not args.features:
             raise UserError("--features is empty")
-        conf = stereo.StereoConf(max_perspective=args.max_perspective, min_overlap=args.min_overlap,
-                                 max_pairs=args.max_pairs or None, seed=args.seed,
-                                 ransac_iters=args.ransac_iters)
+        conf = stereo.StereoConf(
+            max_perspective=args.max_perspective,
+            min_overlap=args.min_overlap,
+            max_pairs=args.max_pairs or None,
+            seed=args.seed,
+            ransac_iters=args.ransac_iters,
+        )
         table = args.table or str(Path(args.json).with_suffix(".md"))
-        res = stereo.evaluate_stereo(args.scenes, args.features, tuple(args.n_features),
-                                     out_dir=Path(args.cache or Path(args.json).parent), conf=conf,
-                                     weights_dir=args.weights_dir, superpoint_weights=args.superpoint_weights,
-                                     figures=bool(args.plots), log=lambda m: print(m, file=sys.stderr),
-                                     cluster=args.cluster)
+        res = stereo.evaluate_stereo(
+            args.scenes,
+            args.features,
+            tuple(args.n_features),
+            out_dir=Path(args.cache or Path(args.json).parent),
+            conf=conf,
+            weights_dir=args.weights_dir,
+            superpoint_weights=args.superpoint_weights,
+            figures=bool(args.plots),
+            log=lambda m: print(m, file=sys.stderr),
+            cluster=args.cluster,
+        )
         shown = res.pop("figures", [])
         write_results(res, stereo.format_table, args.json, table)
         if shown:

@@ -32,6 +32,8 @@ def run(args) -> int:
         print(f"didymosnet export: warning: {w.message}")
     header, _ = read(path)
     n_bin = sum(1 for ly in header["layers"] if ly.get("binary"))
-    print(f"wrote {path} ({os.path.getsize(path) / 1024:.1f} KiB, model {header['model']}, "
-          f"{len(header['layers'])} layers, {n_bin} binary)")
+    print(
+        f"wrote {path} ({os.path.getsize(path) / 1024:.1f} KiB, model {header['model']}, "
+        f"{len(header['layers'])} layers, {n_bin} binary)"
+    )
     return 0

@@ -28,27 +28,42 @@ from ._args import MASK_HELP, max_side, positive_int, resolve_mask
 
 def add_arguments(p):
     p.add_argument("inputs", nargs="+", metavar="IMAGE_DIR|IMAGES", help="folder, glob, .txt list, files, GIF")
-    p.add_argument("--features", default="dog+didymosnet", help="feature name (default dog+didymosnet); "
-                   "sift, orb, xfeat, dog+hynet, dog+didymosnet, dog0+didymosnet, fast+didymosnet_pm, "
-                   "fast+didymosnet_pmp, superpoint, or any dog+MODEL / dog0+MODEL / fast+MODEL")
+    p.add_argument(
+        "--features",
+        default="dog+didymosnet",
+        help="feature name (default dog+didymosnet); "
+        "sift, orb, xfeat, dog+hynet, dog+didymosnet, dog0+didymosnet, fast+didymosnet_pm, "
+        "fast+didymosnet_pmp, superpoint, or any dog+MODEL / dog0+MODEL / fast+MODEL",
+    )
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="max keypoints per image (default %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="features .h5 file")
     p.add_argument("--weights", type=Path, help="weights file for dog+MODEL / fast+MODEL (default: shipped)")
     p.add_argument("--superpoint-weights", type=Path, help="SuperPoint weights (superpoint_v1.pth)")
     p.add_argument("--mask", help=MASK_HELP)
-    p.add_argument("--max-side", type=max_side, default=MAX_SIDE,
-                   help="downscale larger images to this side, px (default %(default)s)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="re-extract images already in the file, or replace a file of another feature")
+    p.add_argument(
+        "--max-side", type=max_side, default=MAX_SIDE, help="downscale larger images to this side, px (default %(default)s)"
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="re-extract images already in the file, or replace a file of another feature"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
 
 def run(args) -> int:
     from ..tools.extract import extract_features
 
-    r = extract_features(args.inputs, args.out, args.features, args.n_features, args.weights,
-                         args.superpoint_weights, args.overwrite, progress=not args.quiet,
-                         max_side=args.max_side, mask=resolve_mask(args.mask, args.inputs))
+    r = extract_features(
+        args.inputs,
+        args.out,
+        args.features,
+        args.n_features,
+        args.weights,
+        args.superpoint_weights,
+        args.overwrite,
+        progress=not args.quiet,
+        max_side=args.max_side,
+        mask=resolve_mask(args.mask, args.inputs),
+    )
     if not args.quiet:
         kp = list(r.n_keypoints.values())
         mean = f", {sum(kp) / len(kp):.0f} keypoints/image" if kp else ""

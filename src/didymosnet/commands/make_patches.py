@@ -27,32 +27,52 @@ from ._args import angle_deg, positive_float, positive_int
 
 
 def add_arguments(p):
-    p.add_argument("scenes", nargs="+", metavar="SCENE_DIR",
-                   help="scene folders (didymosnet render output); with --homographic: real images")
+    p.add_argument(
+        "scenes", nargs="+", metavar="SCENE_DIR", help="scene folders (didymosnet render output); with --homographic: real images"
+    )
     p.add_argument("--out", required=True, metavar="FILE.h5", help="output patch file")
-    p.add_argument("--detector", choices=("sift", "fast"), default="sift",
-                   help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)")
+    p.add_argument(
+        "--detector",
+        choices=("sift", "fast"),
+        default="sift",
+        help="keypoints: sift (16 eta patches) or fast (ORB pyramid, 31 eta patches)",
+    )
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="keypoints per image (default %(default)s)")
-    p.add_argument("--contrast-threshold", type=positive_float, default=0.04,
-                   help="SIFT DoG contrast threshold (default 0.04, Lowe/OpenCV)")
-    p.add_argument("--max-perspective", type=angle_deg, default=60.0,
-                   help="largest relative rotation between paired images, degrees (default 60)")
+    p.add_argument(
+        "--contrast-threshold", type=positive_float, default=0.04, help="SIFT DoG contrast threshold (default 0.04, Lowe/OpenCV)"
+    )
+    p.add_argument(
+        "--max-perspective",
+        type=angle_deg,
+        default=60.0,
+        help="largest relative rotation between paired images, degrees (default 60)",
+    )
     p.add_argument("--max-pairs", type=positive_int, default=None, help="random subset of pairs per scene")
     p.add_argument("--max-px", type=positive_float, default=3.0, help="correspondence tolerance, pixels (default 3)")
-    p.add_argument("--angle-tol", type=float, default=None, metavar="DEG",
-                   help="reject correspondences whose detected orientation differs from the ground-truth "
-                        "one by more than DEG degrees (default: no check, as the paper)")
+    p.add_argument(
+        "--angle-tol",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="reject correspondences whose detected orientation differs from the ground-truth "
+        "one by more than DEG degrees (default: no check, as the paper)",
+    )
     g = p.add_argument_group("real images (--homographic)")
-    g.add_argument("--homographic", action="store_true",
-                   help="inputs are unposed real images: correspondences from random homographies")
+    g.add_argument(
+        "--homographic", action="store_true", help="inputs are unposed real images: correspondences from random homographies"
+    )
     g.add_argument("--views", type=positive_int, default=6, help="views per image, the image included (default 6)")
     g.add_argument("--frames", metavar="A-B", help="frames of multi-frame files to use, 0-based, e.g. 0-17 or 0,2,4")
     g.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (TAGSAM arm), for every image")
     g.add_argument("--body", default="real", help="body name recorded in the file (default 'real')")
     p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
-    p.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
-                   "(a running scheduler; workers need the same paths); docs/cluster.md")
+    p.add_argument(
+        "--cluster",
+        metavar="SPEC",
+        help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
+        "(a running scheduler; workers need the same paths); docs/cluster.md",
+    )
     p.add_argument("--resume", action="store_true", help="continue an interrupted build (FILE.h5.partial)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")
@@ -67,25 +87,48 @@ def run(args) -> int:
     from ..patches.build import format_stats, make_patches
 
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-    common = {"detector": args.detector, "n_features": args.n_features, "contrast_threshold": args.contrast_threshold,
-              "max_px": args.max_px, "seed": args.seed, "angle_tol": args.angle_tol}
+    common = {
+        "detector": args.detector,
+        "n_features": args.n_features,
+        "contrast_threshold": args.contrast_threshold,
+        "max_px": args.max_px,
+        "seed": args.seed,
+        "angle_tol": args.angle_tol,
+    }
     if args.homographic:
         from ..patches.homographic import make_homographic_patches
 
         if args.resume or args.max_perspective != 60.0 or args.max_pairs is not None or args.cluster:
-            raise UserError("--resume, --max-perspective, --max-pairs and --cluster are for posed scenes, "
-                            "not --homographic")
+            raise UserError("--resume, --max-perspective, --max-pairs and --cluster are for posed scenes, not --homographic")
         if args.views < 2:
             raise UserError("--views must be at least 2 (the image and one warp)")
-        stats = make_homographic_patches(args.scenes, args.out, {**common, "views": args.views}, frames=args.frames,
-                                         mask=args.mask, body=args.body, overwrite=args.overwrite,
-                                         workers=args.workers, progress=not args.quiet, log=log)
+        stats = make_homographic_patches(
+            args.scenes,
+            args.out,
+            {**common, "views": args.views},
+            frames=args.frames,
+            mask=args.mask,
+            body=args.body,
+            overwrite=args.overwrite,
+            workers=args.workers,
+            progress=not args.quiet,
+            log=log,
+        )
     else:
         if args.frames or args.mask or args.views != 6 or args.body != "real":
             raise UserError("--frames, --mask, --views and --body need --homographic")
         conf = {**common, "max_perspective": args.max_perspective, "max_pairs": args.max_pairs}
-        stats = make_patches(args.scenes, args.out, conf, resume=args.resume, overwrite=args.overwrite,
-                             workers=args.workers, progress=not args.quiet, log=log, cluster=args.cluster)
+        stats = make_patches(
+            args.scenes,
+            args.out,
+            conf,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            workers=args.workers,
+            progress=not args.quiet,
+            log=log,
+            cluster=args.cluster,
+        )
     if args.json:
         print(json.dumps(stats, indent=1))
     else:

@@ -51,8 +51,19 @@ def run(args) -> int:
     if args.ratio is not None and not 0 < args.ratio <= 1:
         raise UserError(f"--ratio must be in (0, 1], got {args.ratio}")
     K = read_intrinsics(args.camera, args.fx, args.fy, args.cx, args.cy)
-    r = match_features(args.features, args.out, args.pairs, args.sequential, args.exhaustive, args.ratio,
-                       args.verify, args.ransac_px, K, args.overwrite, progress=not args.quiet)
+    r = match_features(
+        args.features,
+        args.out,
+        args.pairs,
+        args.sequential,
+        args.exhaustive,
+        args.ratio,
+        args.verify,
+        args.ransac_px,
+        K,
+        args.overwrite,
+        progress=not args.quiet,
+    )
     if not args.quiet:
         st = list(r.stats.values())
         msg = f"{args.out}: {len(r.written)} pairs written, {len(r.skipped)} already there, {len(r.failed)} failed"

@@ -42,20 +42,42 @@ def run(args) -> int:
     for out in (args.plot, args.json):
         if out is not None:
             check_output(out, True)  # a folder or a file as parent: one line, before the work
-    r = match_image_pair(args.image0, args.image1, args.features, args.n_features, args.weights, args.ratio,
-                         args.ransac_px, resolve_mask(args.mask, [args.image0, args.image1]))
-    res = {"feature": r.feature, "n_keypoints0": len(r.kp0), "n_keypoints1": len(r.kp1),
-           "n_putative": r.pair.n_putative, "n_inliers": r.pair.n_inliers,
-           "inlier_ratio": r.pair.n_inliers / r.pair.n_putative if r.pair.n_putative else 0.0,
-           "ms_per_image": round(r.ms_extract, 1)}
-    print(f"{r.feature}: keypoints {res['n_keypoints0']} / {res['n_keypoints1']}, putative {res['n_putative']}, "
-          f"inliers {res['n_inliers']} ({100 * res['inlier_ratio']:.0f} %), {res['ms_per_image']:.0f} ms/image")
+    r = match_image_pair(
+        args.image0,
+        args.image1,
+        args.features,
+        args.n_features,
+        args.weights,
+        args.ratio,
+        args.ransac_px,
+        resolve_mask(args.mask, [args.image0, args.image1]),
+    )
+    res = {
+        "feature": r.feature,
+        "n_keypoints0": len(r.kp0),
+        "n_keypoints1": len(r.kp1),
+        "n_putative": r.pair.n_putative,
+        "n_inliers": r.pair.n_inliers,
+        "inlier_ratio": r.pair.n_inliers / r.pair.n_putative if r.pair.n_putative else 0.0,
+        "ms_per_image": round(r.ms_extract, 1),
+    }
+    print(
+        f"{r.feature}: keypoints {res['n_keypoints0']} / {res['n_keypoints1']}, putative {res['n_putative']}, "
+        f"inliers {res['n_inliers']} ({100 * res['inlier_ratio']:.0f} %), {res['ms_per_image']:.0f} ms/image"
+    )
     if args.plot:
         from ..tools.plots import plot_matches
 
-        plot_matches(args.plot, r.img0, r.img1, r.kp0, r.kp1, r.pair.matches, r.pair.inliers,
-                     f"{r.feature}: {res['n_inliers']} inliers / {res['n_putative']} putative "
-                     f"(F-RANSAC {args.ransac_px:g} px)")
+        plot_matches(
+            args.plot,
+            r.img0,
+            r.img1,
+            r.kp0,
+            r.kp1,
+            r.pair.matches,
+            r.pair.inliers,
+            f"{r.feature}: {res['n_inliers']} inliers / {res['n_putative']} putative (F-RANSAC {args.ransac_px:g} px)",
+        )
         print(f"plot: {args.plot}")
     if args.json:
         write_text(args.json, json.dumps(res, indent=2) + "\n")

@@ -37,17 +37,28 @@ def add_arguments(p):
     g.add_argument("--no-shadows", action="store_true")
     g.add_argument("--points-per-image", type=positive_int, default=200, help="landmarks seeded per image")
     g.add_argument("--overwrite", action="store_true", help="replace an existing scene in --out")
-    p.add_argument("--contact-sheet", type=Path, metavar="PNG",
-                   help="also write a contact sheet (images above range maps); with --scene alone: only that")
+    p.add_argument(
+        "--contact-sheet",
+        type=Path,
+        metavar="PNG",
+        help="also write a contact sheet (images above range maps); with --scene alone: only that",
+    )
     d = p.add_argument_group("depth for an existing scene")
     d.add_argument("--scene", type=Path, help="existing posed scene folder")
     d.add_argument("--mesh", help="mesh file or body name for --depth-only")
     d.add_argument("--depth-only", action="store_true")
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: up to 2 cores)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted render (same options, same --out): finished images are kept")
-    p.add_argument("--cluster", metavar="SPEC", help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
-                   "(a running scheduler; workers need the same paths); docs/cluster.md")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted render (same options, same --out): finished images are kept",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="SPEC",
+        help="run on Dask: local:N (N worker processes) or tcp://HOST:PORT "
+        "(a running scheduler; workers need the same paths); docs/cluster.md",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -61,16 +72,38 @@ def run(args) -> int:
     elif args.depth_only:
         if not (args.scene and args.mesh):
             raise UserError("--depth-only needs --scene DIR and --mesh FILE")
-        root = render_depth_only(args.scene, args.mesh, workers=args.workers, progress=not args.quiet, cluster=args.cluster,
-                                 shadows=not args.no_shadows, resume=args.resume)
+        root = render_depth_only(
+            args.scene,
+            args.mesh,
+            workers=args.workers,
+            progress=not args.quiet,
+            cluster=args.cluster,
+            shadows=not args.no_shadows,
+            resume=args.resume,
+        )
     else:
         if not args.body or not args.out:
             raise UserError("give --body NAME|MESH and --out DIR (or --scene DIR --mesh FILE --depth-only)")
-        conf = RenderConf(size=args.size, fov_deg=args.fov, bits=args.bits, detail=not args.no_detail,
-                          shadows=not args.no_shadows, points_per_image=args.points_per_image)
-        root = render_scene(args.body, args.out, args.n_images, seed=args.seed, conf=conf,
-                            workers=args.workers, overwrite=args.overwrite, progress=not args.quiet,
-                            cluster=args.cluster, resume=args.resume)
+        conf = RenderConf(
+            size=args.size,
+            fov_deg=args.fov,
+            bits=args.bits,
+            detail=not args.no_detail,
+            shadows=not args.no_shadows,
+            points_per_image=args.points_per_image,
+        )
+        root = render_scene(
+            args.body,
+            args.out,
+            args.n_images,
+            seed=args.seed,
+            conf=conf,
+            workers=args.workers,
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+            cluster=args.cluster,
+            resume=args.resume,
+        )
     if args.contact_sheet:
         from ..scenes.contact import contact_sheet
 

@@ -33,6 +33,8 @@ def run(args) -> int:
 
     K = read_intrinsics(args.camera, args.fx, args.fy, args.cx, args.cy)
     n = export_colmap(args.features, args.matches, args.database, K, args.overwrite)
-    print(f"{args.database}: {n['images']} images, {n['keypoints']} keypoints, {n['matched_pairs']} matched pairs, "
-          f"{n['verified_pairs']} verified")
+    print(
+        f"{args.database}: {n['images']} images, {n['keypoints']} keypoints, {n['matched_pairs']} matched pairs, "
+        f"{n['verified_pairs']} verified"
+    )
     return 0

@@ -50,19 +50,25 @@ def run(args) -> int:
     mask = resolve_mask(args.mask, args.inputs)
     ext = make_extractor(args.features, args.n_features, args.weights)
     skipped = []
-    tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet,
-                                skipped=skipped)
+    tr, frames = track_sequence(args.inputs, ext, mask, args.ratio, args.ransac_px, progress=not args.quiet, skipped=skipped)
     write_tracks(tr, args.out, overwrite=args.overwrite)
     s = track_stats(tr)
-    print(f"{args.features}: {s['n_frames']} frames, {s['mean_keypoints']:.0f} keypoints/frame, "
-          f"{s['mean_inliers']:.0f} inliers/frame pair; {s['n_tracks']} tracks (>= 2 frames): length mean "
-          f"{s['mean_length']:.1f}, median {s['median_length']:.0f}, max {s['max_length']}; "
-          f"{s['n_tracks_ge5']} tracks >= 5 frames" + (f"; mask: {mask}" if mask else ""))
+    print(
+        f"{args.features}: {s['n_frames']} frames, {s['mean_keypoints']:.0f} keypoints/frame, "
+        f"{s['mean_inliers']:.0f} inliers/frame pair; {s['n_tracks']} tracks (>= 2 frames): length mean "
+        f"{s['mean_length']:.1f}, median {s['median_length']:.0f}, max {s['max_length']}; "
+        f"{s['n_tracks_ge5']} tracks >= 5 frames" + (f"; mask: {mask}" if mask else "")
+    )
     if args.plot:
         from ..tools.plots import plot_tracks
 
         out = Path(args.plot) / "tracks.png"
-        plot_tracks(out, tr, frames, mask=load_mask(mask, frames[0].shape) if mask else None,
-                    title=f"{args.features} tracks, {s['n_frames']} frames")
+        plot_tracks(
+            out,
+            tr,
+            frames,
+            mask=load_mask(mask, frames[0].shape) if mask else None,
+            title=f"{args.features} tracks, {s['n_frames']} frames",
+        )
         print(f"plot: {out}")
     return 1 if skipped else 0

@@ -24,8 +24,9 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 # Layer-table columns (int64) of a binary conv layer.
-(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE,
- T_NPAD, T_KK, T_WTOFF, T_FBLK) = range(17)
+(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE, T_NPAD, T_KK, T_WTOFF, T_FBLK) = (
+    range(17)
+)
 N_COLS = 17
 SMALL_P = 16  # layers with at most this many output pixels use the channel-vectorised GEMM
 TILE_M, TILE_P = 8, 16  # register tile of the popcount GEMM: output channels × pixels (one zmm)
@@ -65,8 +66,13 @@ def kernel_target() -> dict:
     else:
         vp = "avx512vpopcntdq" in have
         pc = "popcnt" in have
-        path = ("AVX-512 VPOPCNTDQ (vpopcntd, 16 lanes)" if vp else "POPCNT (scalar per word, vectorised "
-                "by LLVM where it can)" if pc else "no popcount instruction (LLVM's bit-trick expansion)")
+        path = (
+            "AVX-512 VPOPCNTDQ (vpopcntd, 16 lanes)"
+            if vp
+            else "POPCNT (scalar per word, vectorised by LLVM where it can)"
+            if pc
+            else "no popcount instruction (LLVM's bit-trick expansion)"
+        )
     forced = bool(config.CPU_NAME or os.environ.get("NUMBA_CPU_FEATURES") is not None)
     out = {"cpu_name": name, "forced": forced, "popcount": path}
     if config.CPU_NAME and config.CPU_FEATURES is None:
@@ -80,11 +86,13 @@ def popcount32(typingctx, x):
     vectorised). numba widens ``uint32 ^ uint32`` to 64 bits; the truncation lets LLVM keep
     the XOR in 32-bit lanes."""
     if isinstance(x, types.Integer) and x.bitwidth in (32, 64):
+
         def codegen(context, builder, sig, args):
             v = args[0]
             if v.type.width != 32:
                 v = builder.trunc(v, ir.IntType(32))
             return builder.ctpop(v)
+
         return types.uint32(x), codegen
     return None
 
@@ -97,11 +105,13 @@ def wide_vectors(typingctx):
     (``benchmarks/engine_gemm.py``). Harmless on CPUs without AVX-512 (the backend never uses
     wider vectors than the target has). llvmlite only accepts its own list of attributes, so
     the two string attributes are added to the attribute set directly."""
+
     def codegen(context, builder, sig, args):
         attrs = builder.function.attributes
         for a in ('"prefer-vector-width"="512"', '"min-legal-vector-width"="512"'):
             set.add(attrs, a)
         return context.get_dummy_value()
+
     return types.void(), codegen
 
 
@@ -109,8 +119,10 @@ def wide_vectors(typingctx):
 def fma32(typingctx, a, b, c):
     """Fused a·b + c in float32 (``llvm.fma.f32``), one rounding."""
     if all(t == types.float32 for t in (a, b, c)):
+
         def codegen(context, builder, sig, args):
             return builder.fma(args[0], args[1], args[2])
+
         return types.float32(types.float32, types.float32, types.float32), codegen
     return None
 
@@ -129,6 +141,7 @@ def _vec_add_codegen(square: bool):
             b = builder.fmul(b, b)  # no fast-math flags: rounded, never contracted into an FMA
         builder.store(builder.fadd(a, b), dv, align=4)
         return context.get_dummy_value()
+
     return codegen
 
 
@@ -176,10 +189,10 @@ def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, e
         data = [context.make_array(sig.args[k])(context, builder, args[k]).data for k in (0, 3, 6, 9)]
         rp, wp, zp, bp = data
         roff_, P_, woff_, kw_, zoff_, kk_, boff_ = (
-            context.cast(builder, args[k], sig.args[k], types.intp) for k in (1, 2, 4, 5, 7, 8, 10))
+            context.cast(builder, args[k], sig.args[k], types.intp) for k in (1, 2, 4, 5, 7, 8, 10)
+        )
         epi_ = context.cast(builder, args[11], sig.args[11], types.boolean)
-        ctpop = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vi, [vi]),
-                                               f"llvm.ctpop.v{TILE_P}i32")
+        ctpop = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vi, [vi]), f"llvm.ctpop.v{TILE_P}i32")
         lane0 = ir.Constant(i32, 0)
         bcast = ir.Constant(ir.VectorType(i32, TILE_P), [0] * TILE_P)
 
@@ -222,10 +235,14 @@ def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, e
             builder.store(v, builder.bitcast(zptr, vf.as_pointer()), align=4)
         return context.get_dummy_value()
 
-    ok = (all(isinstance(a, types.Array) and a.dtype == types.uint32 for a in (rows, wt))
-          and isinstance(z, types.Array) and z.dtype == types.float32
-          and isinstance(bias, types.Array) and bias.dtype == types.float32
-          and all(isinstance(t, types.Integer) for t in (roff, P, woff, kw, zoff, kk, boff)))
+    ok = (
+        all(isinstance(a, types.Array) and a.dtype == types.uint32 for a in (rows, wt))
+        and isinstance(z, types.Array)
+        and z.dtype == types.float32
+        and isinstance(bias, types.Array)
+        and bias.dtype == types.float32
+        and all(isinstance(t, types.Integer) for t in (roff, P, woff, kw, zoff, kk, boff))
+    )
     return (sig, codegen) if ok else None
 
 
@@ -261,7 +278,7 @@ def tsum(x, off, n, lev, square):
         i += 16  # torch advances before the cascade test
         for j in range(1, 4):
             vadd32(lev, j * 32, lev, (j - 1) * 32)
-            lev[(j - 1) * 32:j * 32] = zero
+            lev[(j - 1) * 32 : j * 32] = zero
             if (i & (15 << (j * 4))) != 0:
                 break
     while i < ilp:
@@ -304,7 +321,7 @@ def _frn_rsqrt_multi(z, C, n, eps, r, part):
     wide_vectors()
     nv = n // 8
     ilp = nv // 4
-    part[:32 * C] = F32(0.0)
+    part[: 32 * C] = F32(0.0)
     for c in range(C):
         o = c * n
         q = c * 32
@@ -358,7 +375,7 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
         z[i] = F32(img.flat[i]) / F32(255.0)
     r = _frn_rsqrt(z, 0, n, f0[2], lev)
     hp = H + 2
-    xpad[:hp * hp] = F32(0.0)
+    xpad[: hp * hp] = F32(0.0)
     for y in range(H):
         for x in range(H):
             xpad[(y + 1) * hp + x + 1] = f0[0] * (z[y * H + x] * r) + f0[1]
@@ -391,14 +408,14 @@ def _frn_tlu_out(z, fb, C, H, a_out, npad, mode, fout, fblk, lev, words):
     n = H * H
     r = np.empty(C, np.float32)
     if n < CASCADE_N and lev.size >= 32 * C:  # (a smaller scratch takes the per-channel loop)
-        _frn_rsqrt_multi(z, C, n, fb[3 * C:4 * C], r, lev)
+        _frn_rsqrt_multi(z, C, n, fb[3 * C : 4 * C], r, lev)
     else:
         for c in range(C):  # written out, not _frn_rsqrt: that call per channel measured 1.4–1.7× slower
             nu2 = tsum(z, c * n, n, lev, True) / F32(n)
             r[c] = F32(1.0) / np.sqrt(nu2 + fb[3 * C + c])
-    g = fb[C:2 * C]
-    be = fb[2 * C:3 * C]
-    tau = fb[4 * C:5 * C]
+    g = fb[C : 2 * C]
+    be = fb[2 * C : 3 * C]
+    tau = fb[4 * C : 5 * C]
     if mode != MODE_BITS:  # channels-last (H, W, C) for the batched float tail
         h2 = H // 2
         for c in range(C):
@@ -475,7 +492,7 @@ def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
                 xnor_tile(rows, p0, P, wt, co * kw, kw, z, co * P + p0, kk, bias, co, epi)
     c4 = c0 + (cout - c0) // 4 * 4
     for co in range(c0, c4, 4):
-        acc[:4 * P] = 0
+        acc[: 4 * P] = 0
         w0 = co * kw
         for w in range(kw):
             v0, v1, v2, v3 = wt[w0 + w], wt[w0 + kw + w], wt[w0 + 2 * kw + w], wt[w0 + 3 * kw + w]
@@ -535,10 +552,10 @@ def _layer_gemm(tab, rows, wbits, acc, z, bias, epi):
     when the layer has a transposed weight copy (≤ SMALL_P output pixels), else the pixel one."""
     P, kw, cout = tab[T_HOUT] * tab[T_HOUT], tab[T_KW], tab[T_COUT]
     if tab[T_WTOFF] >= 0:
-        wtt = wbits[tab[T_WTOFF]:tab[T_WTOFF] + kw * cout]
+        wtt = wbits[tab[T_WTOFF] : tab[T_WTOFF] + kw * cout]
         _xnor_gemm_small(rows, wtt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
     else:
-        wt = wbits[tab[T_WOFF]:tab[T_WOFF] + kw * cout]
+        wt = wbits[tab[T_WOFF] : tab[T_WOFF] + kw * cout]
         _xnor_gemm(rows, wt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
 
 
@@ -604,7 +621,7 @@ def aligned_empty(n, dtype):
     cache line; a 512-bit load from it never splits)."""
     buf = np.empty(n + 16, dtype)
     off = ((64 - buf.ctypes.data % 64) % 64) // 4
-    return buf[off:off + n]
+    return buf[off : off + n]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -632,6 +649,5 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
             _first_layer(imgs[n], f0, w0, fb0, a0, npad0, xpad, z, lev, words)
             src, dst = a0, a1
             for li in range(L):
-                _binary_layer(tabs[li], src, dst, wbits, fpar, rows, acc, z, out_float[n], out_bits[n],
-                              lev, words)
+                _binary_layer(tabs[li], src, dst, wbits, fpar, rows, acc, z, out_float[n], out_bits[n], lev, words)
                 src, dst = dst, src

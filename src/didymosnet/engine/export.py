@@ -41,8 +41,7 @@ def _f4(t) -> np.ndarray:
 
 
 def _frn_tensors(frn) -> dict[str, np.ndarray]:
-    return {"gamma": _f4(frn.weight).reshape(-1), "beta": _f4(frn.bias).reshape(-1),
-            "eps": _f4(frn.effective_eps()).reshape(-1)}
+    return {"gamma": _f4(frn.weight).reshape(-1), "beta": _f4(frn.bias).reshape(-1), "eps": _f4(frn.effective_eps()).reshape(-1)}
 
 
 def _conv_layer(conv, cs, name: str, hin: int) -> tuple[dict, dict[str, np.ndarray]]:
@@ -52,9 +51,19 @@ def _conv_layer(conv, cs, name: str, hin: int) -> tuple[dict, dict[str, np.ndarr
 
     binary = isinstance(conv, BinaryConv2d)
     hout = (hin + 2 * cs.padding - cs.kernel) // cs.stride + 1
-    layer = {"op": "conv", "name": name, "binary": binary, "cin": cs.cin, "cout": cs.cout, "k": cs.kernel,
-             "stride": cs.stride, "pad": cs.padding, "hin": hin, "hout": hout,
-             "scaling": getattr(conv, "scaling", "none")}
+    layer = {
+        "op": "conv",
+        "name": name,
+        "binary": binary,
+        "cin": cs.cin,
+        "cout": cs.cout,
+        "k": cs.kernel,
+        "stride": cs.stride,
+        "pad": cs.padding,
+        "hin": hin,
+        "hout": hout,
+        "scaling": getattr(conv, "scaling", "none"),
+    }
     t = {}
     if binary:
         with torch.no_grad():
@@ -113,8 +122,10 @@ def model_to_dnet(model) -> tuple[dict, dict[str, np.ndarray]]:
     spec = model.spec
     bins = [cs.binary for cs in spec.blocks]
     if not bins or bins[0] or spec.blocks[0].cin != 1 or not any(bins):
-        raise UserError(f"model {model.name!r}: the engine runs nets with a full-precision 1-channel first "
-                        "conv followed by binary convs (didymosnet family); it has no binary layers to pack")
+        raise UserError(
+            f"model {model.name!r}: the engine runs nets with a full-precision 1-channel first "
+            "conv followed by binary convs (didymosnet family); it has no binary layers to pack"
+        )
     first_fp_after = next((i for i in range(1, len(bins)) if not bins[i]), len(bins))
     if any(bins[first_fp_after:]) or (spec.head.binary and first_fp_after != len(bins)):
         raise UserError(f"model {model.name!r}: binary layers must form one run after the first conv")
@@ -152,9 +163,16 @@ def model_to_dnet(model) -> tuple[dict, dict[str, np.ndarray]]:
         t["b"] = ((t["b"].astype(np.float64) - mean) * inv).astype(np.float32)
     layers.append(layer)
     tensors.update({f"L{i}.{k}": v for k, v in t.items()})
-    header = {"format": FORMAT_NAME, "model": model.name, "dim": spec.dim,
-              "binary_descriptor": spec.binary_descriptor, "patch": PATCH_SIZE,
-              "input": "uint8/255", "sum_lanes": SUM_LANES, "layers": layers}
+    header = {
+        "format": FORMAT_NAME,
+        "model": model.name,
+        "dim": spec.dim,
+        "binary_descriptor": spec.binary_descriptor,
+        "patch": PATCH_SIZE,
+        "input": "uint8/255",
+        "sum_lanes": SUM_LANES,
+        "layers": layers,
+    }
     return header, tensors
 
 
@@ -180,8 +198,7 @@ def export(name: str, out, weights=None) -> Path:
     from ..models import build_model, load_model
 
     if weights is None:
-        warnings.warn(f"no --weights given: exporting a randomly initialised {name!r} (for benchmarking only)",
-                      stacklevel=2)
+        warnings.warn(f"no --weights given: exporting a randomly initialised {name!r} (for benchmarking only)", stacklevel=2)
         model = build_model(name).eval()
     else:
         model = load_model(name, weights=weights)

@@ -88,8 +88,8 @@ def loads(data: bytes, source: str = "<bytes>") -> tuple[dict, dict[str, np.ndar
     if hashlib.sha256(data[:end]).digest() != data[end:]:
         raise UserError(f"{source}: checksum mismatch (corrupt model file)")
     try:
-        header = json.loads(data[_PRE.size:_PRE.size + hlen].decode())
-        payload = memoryview(data)[_PRE.size + hlen:end]
+        header = json.loads(data[_PRE.size : _PRE.size + hlen].decode())
+        payload = memoryview(data)[_PRE.size + hlen : end]
         tensors = {}
         for name, code, shape, off in header.pop("tensors"):
             dt = np.dtype(_DTYPES[code]).newbyteorder("<")

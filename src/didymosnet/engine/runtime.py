@@ -131,8 +131,9 @@ def _weight_matrix(w: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(w.transpose(0, 2, 3, 1).reshape(cout, -1).T)
 
 
-def _fp_conv(x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False,
-             wm: np.ndarray | None = None) -> np.ndarray:
+def _fp_conv(
+    x: np.ndarray, w: np.ndarray, b: np.ndarray, stride: int, pad: int, blocked: bool = False, wm: np.ndarray | None = None
+) -> np.ndarray:
     """Channels-last (N, H, W, C) f4 ⊛ (C_out, C, k, k) → (N, H', W', C_out), zero padding, one sgemm.
 
     The im2col rows are ordered (k_h, k_w, C), so each tap copies a contiguous run of C floats;
@@ -319,7 +320,7 @@ class Engine:
                     raise UserError(f"model {self.name!r}: binary head needs norm 'bn_threshold'")
                 mode, npad = K.MODE_HEAD, 0
                 f = np.concatenate([t[f"L{i}.thr"], t[f"L{i}.pol"]]).astype(np.float32)
-                if np.abs(t[f"L{i}.thr"]).max() > 2 ** 24:
+                if np.abs(t[f"L{i}.thr"]).max() > 2**24:
                     raise UserError(f"model {self.name!r}: head threshold out of range")
             else:
                 if nxt is not None and nxt["binary"]:
@@ -328,8 +329,7 @@ class Engine:
                     mode, npad = K.MODE_FLOAT, 0
                     self.trunk_out = (cout, ly["hout"])
                     # the float tail's first conv reads 2×2 blocks when it is 2×2/stride 2, unpadded
-                    fblk = int(nxt is not None and (nxt["k"], nxt["stride"], nxt["pad"]) == (2, 2, 0)
-                               and ly["hout"] % 2 == 0)
+                    fblk = int(nxt is not None and (nxt["k"], nxt["stride"], nxt["pad"]) == (2, 2, 0) and ly["hout"] % 2 == 0)
                 parts = [t[f"L{i}.{k}"] for k in ("b", "gamma", "beta", "eps", "tau")]
                 scal = {"none": 0, "k": 1, "ijk": 2}[ly["scaling"]]
                 if scal >= 1:
@@ -338,14 +338,26 @@ class Engine:
                     parts += [t[f"L{i}.si"], t[f"L{i}.sj"]]
                 f = np.concatenate(parts).astype(np.float32)
             P = ly["hout"] ** 2
-            fits = (cin // 32 * (ly["hin"] + 2 * ly["pad"]) ** 2 <= K.A_MAX and kw * P <= K.ROWS_MAX
-                    and max(4 * P, cout) <= K.ACC_MAX and cout * P <= K.Z_MAX and 32 * cout <= K.LEV_MAX
-                    and (cout // 32) * (ly["hout"] + 2 * npad) ** 2 <= K.A_MAX)
+            fits = (
+                cin // 32 * (ly["hin"] + 2 * ly["pad"]) ** 2 <= K.A_MAX
+                and kw * P <= K.ROWS_MAX
+                and max(4 * P, cout) <= K.ACC_MAX
+                and cout * P <= K.Z_MAX
+                and 32 * cout <= K.LEV_MAX
+                and (cout // 32) * (ly["hout"] + 2 * npad) ** 2 <= K.A_MAX
+            )
             if not fits:
                 raise UserError(f"model {self.name!r}: layer {ly['name']} is larger than the engine's buffers")
             row = np.zeros(K.N_COLS, np.int64)
             row[[K.T_CIN, K.T_COUT, K.T_K, K.T_S, K.T_PAD, K.T_HIN, K.T_HOUT]] = (
-                cin, cout, k, ly["stride"], ly["pad"], ly["hin"], ly["hout"])
+                cin,
+                cout,
+                k,
+                ly["stride"],
+                ly["pad"],
+                ly["hin"],
+                ly["hout"],
+            )
             row[K.T_CW], row[K.T_KW], row[K.T_WOFF], row[K.T_FOFF] = cin // 32, kw, woff, foff
             row[K.T_SCAL] = {"none": 0, "k": 1, "ijk": 2}[ly.get("scaling", "none")]
             row[K.T_MODE], row[K.T_NPAD], row[K.T_KK] = mode, npad, k * k * cin
@@ -368,8 +380,14 @@ class Engine:
         for i in range(run[-1] + 1, len(layers)):
             ly = layers[i]
             w = t[f"L{i}.w"].astype(np.float32)
-            entry = {"w": w, "wm": _weight_matrix(w), "b": t[f"L{i}.b"].astype(np.float32),
-                     "stride": ly["stride"], "pad": ly["pad"], "head": ly["name"] == "head"}
+            entry = {
+                "w": w,
+                "wm": _weight_matrix(w),
+                "b": t[f"L{i}.b"].astype(np.float32),
+                "stride": ly["stride"],
+                "pad": ly["pad"],
+                "head": ly["name"] == "head",
+            }
             if not entry["head"]:
                 entry.update({k: t[f"L{i}.{k}"].astype(np.float32) for k in ("gamma", "beta", "eps", "tau")})
             elif ly.get("norm") != "bn_folded":
@@ -391,8 +409,7 @@ class Engine:
         if p.ndim == 4 and p.shape[1] == 1:
             p = p[:, 0]
         if p.ndim != 3 or p.shape[1:] != (PATCH, PATCH):
-            raise ValueError(f"expected uint8 patches of shape (N, {PATCH}, {PATCH}) or (N, 1, {PATCH}, {PATCH}), "
-                             f"got {p.shape}")
+            raise ValueError(f"expected uint8 patches of shape (N, {PATCH}, {PATCH}) or (N, 1, {PATCH}, {PATCH}), got {p.shape}")
         if p.dtype != np.uint8:
             raise ValueError(f"expected uint8 patches (N, {PATCH}, {PATCH}), got dtype {p.dtype}")
         return np.ascontiguousarray(p)
@@ -412,8 +429,19 @@ class Engine:
         chunk = int(self.conf["chunk"])
         if self.head_binary:
             out_bits = np.zeros((n, self.dim // 8), np.uint8)
-            K.run_trunk(p, self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
-                        np.zeros((n, 1), np.float32), out_bits, chunk)
+            K.run_trunk(
+                p,
+                self.f0,
+                self.w0,
+                self.fb0,
+                self.npad0,
+                self.tabs,
+                self.wbits,
+                self.fpar,
+                np.zeros((n, 1), np.float32),
+                out_bits,
+                chunk,
+            )
             return out_bits
         # trunk then float tail, block by block: the trunk's float output (32 KB per patch) is
         # consumed while still in cache, and the tail's im2col copies and BLAS calls stay
@@ -425,10 +453,21 @@ class Engine:
         no_bits = np.zeros((min(n, step), 1), np.uint8)
         for i in range(0, n, step):
             m = min(step, n - i)
-            K.run_trunk(p[i:i + m], self.f0, self.w0, self.fb0, self.npad0, self.tabs, self.wbits, self.fpar,
-                        trunk[:m], no_bits[:m], chunk)
+            K.run_trunk(
+                p[i : i + m],
+                self.f0,
+                self.w0,
+                self.fb0,
+                self.npad0,
+                self.tabs,
+                self.wbits,
+                self.fpar,
+                trunk[:m],
+                no_bits[:m],
+                chunk,
+            )
             with _blas_single():
-                out[i:i + m] = self._tail(trunk[:m].reshape(m, h, h, c))
+                out[i : i + m] = self._tail(trunk[:m].reshape(m, h, h, c))
         if self.binary:
             return np.packbits(out >= 0, axis=1)
         return out

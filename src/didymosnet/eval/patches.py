@@ -123,8 +123,9 @@ def simhash(desc: np.ndarray, bits: int = SIMHASH_BITS, seed: int = 0) -> np.nda
     return np.where(np.asarray(desc, np.float32) @ g >= 0, 1.0, -1.0).astype(np.float32)
 
 
-def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str | None = None,
-                     backend: str | None = None) -> PatchModel:
+def load_patch_model(
+    name: str, weights=None, weights_dir=None, train_body: str | None = None, backend: str | None = None
+) -> PatchModel:
     """``sift``, ``simhash`` or a zoo model with weights (``weights`` file, else ``weights_dir/<name>.pt``).
 
     ``simhash``: :func:`simhash` (256 bits, seed 0) of the float ``didymosnet`` descriptors of
@@ -138,8 +139,14 @@ def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str 
         return PatchModel("sift", sift_describe_patches)
     if name == "simhash":
         base = load_patch_model("didymosnet", weights, weights_dir, train_body, backend)
-        return PatchModel("simhash", lambda p: simhash(np.asarray(base.describe(p), np.float32)), base.weights,
-                          base.train_body, True, base.mflops)
+        return PatchModel(
+            "simhash",
+            lambda p: simhash(np.asarray(base.describe(p), np.float32)),
+            base.weights,
+            base.train_body,
+            True,
+            base.mflops,
+        )
     import os
 
     from ..extractors import load_describer
@@ -158,8 +165,9 @@ def load_patch_model(name: str, weights=None, weights_dir=None, train_body: str 
         import torch
 
         torch.set_num_threads(max(1, torch.get_num_threads()))
-    return PatchModel(name, d.describe_pm1, path, train_body or _body_from_meta(d.meta), d.binary,
-                      _model_info(name).get("mflops"))
+    return PatchModel(
+        name, d.describe_pm1, path, train_body or _body_from_meta(d.meta), d.binary, _model_info(name).get("mflops")
+    )
 
 
 def _model_info(name: str) -> dict:
@@ -190,24 +198,44 @@ def pair_distances_of(ds, model: PatchModel, i: np.ndarray, j: np.ndarray) -> np
 
     uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
     desc = np.asarray(model.describe(ds[uniq]), np.float32)
-    return pair_distances(desc, inv[: len(i)], inv[len(i):])
+    return pair_distances(desc, inv[: len(i)], inv[len(i) :])
 
 
-def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0,
-                     max_perspective: float | None = None) -> dict:
+def evaluate_dataset(ds, model: PatchModel, n_pairs: int = 50_000, seed: int = 0, max_perspective: float | None = None) -> dict:
     """FPR95 (percent) of ``model`` on one :class:`PatchDataset` (module docstring)."""
     i, j, lab, lim = eval_pairs(ds, n_pairs, seed, max_perspective)
     d = pair_distances_of(ds, model, i, j)
-    return {"dataset": str(ds.path), "body": dataset_body(ds), "model": model.name,
-            "fpr95": 100.0 * fpr95(d, lab), "n_pairs": int(len(lab)), "n_pos": int(lab.sum()),
-            "n_neg": int(len(lab) - lab.sum()), "max_perspective": lim, "seed": seed,
-            "weights": None if model.weights is None else str(model.weights), "weights_sha": model.weights_sha,
-            "train_body": model.train_body, "binary": model.binary, "mflops": model.mflops}
+    return {
+        "dataset": str(ds.path),
+        "body": dataset_body(ds),
+        "model": model.name,
+        "fpr95": 100.0 * fpr95(d, lab),
+        "n_pairs": int(len(lab)),
+        "n_pos": int(lab.sum()),
+        "n_neg": int(len(lab) - lab.sum()),
+        "max_perspective": lim,
+        "seed": seed,
+        "weights": None if model.weights is None else str(model.weights),
+        "weights_sha": model.weights_sha,
+        "train_body": model.train_body,
+        "binary": model.binary,
+        "mflops": model.mflops,
+    }
 
 
-def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_body=None, n_pairs: int = 50_000,
-                     seed: int = 0, max_perspective: float | None = None, cross_body: bool = True,
-                     log=None, backend: str | None = None) -> dict:
+def evaluate_patches(
+    datasets,
+    models,
+    weights=None,
+    weights_dir=None,
+    train_body=None,
+    n_pairs: int = 50_000,
+    seed: int = 0,
+    max_perspective: float | None = None,
+    cross_body: bool = True,
+    log=None,
+    backend: str | None = None,
+) -> dict:
     """FPR95 of every model on every dataset → ``{"results": [...], "skipped": [...], "config", "machine"}``.
 
     ``weights`` (one file) only with a single learned model. With ``cross_body`` a learned
@@ -249,13 +277,19 @@ def evaluate_patches(datasets, models, weights=None, weights_dir=None, train_bod
                 if log:
                     log(f"{Path(path).name} {m.name}: FPR95 {r['fpr95']:.2f} % ({r['n_pairs']} pairs)")
                 results.append(r)
-    config = {"datasets": [str(p) for p in datasets], "models": list(models), "n_pairs": n_pairs, "seed": seed,
-              "max_perspective": max_perspective, "cross_body": cross_body, "train_body": train_body,
-              "backend": backend or "default (engine for binary-layer nets)",
-              "weights": None if weights is None else str(weights),
-              "weights_dir": None if weights_dir is None else str(weights_dir)}
-    return {"results": results, "skipped": skipped, "unavailable": unavailable, "config": config,
-            "machine": machine()}
+    config = {
+        "datasets": [str(p) for p in datasets],
+        "models": list(models),
+        "n_pairs": n_pairs,
+        "seed": seed,
+        "max_perspective": max_perspective,
+        "cross_body": cross_body,
+        "train_body": train_body,
+        "backend": backend or "default (engine for binary-layer nets)",
+        "weights": None if weights is None else str(weights),
+        "weights_dir": None if weights_dir is None else str(weights_dir),
+    }
+    return {"results": results, "skipped": skipped, "unavailable": unavailable, "config": config, "machine": machine()}
 
 
 def machine() -> str:
@@ -276,15 +310,20 @@ def format_table(res: dict, title: str | None = None) -> str:
     for b in bodies:
         trains = sorted({r["train_body"] or "" for r in rows if r["body"] == b and r["model"] != "sift"})
         cols += [(b, t) for t in trains] or [(b, "")]
-    models = sorted({r["model"] for r in rows} | {u["model"] for u in res.get("unavailable", [])},
-                    key=lambda m: (FLOAT_MODELS.index(m) if m in FLOAT_MODELS else len(FLOAT_MODELS), m))
+    models = sorted(
+        {r["model"] for r in rows} | {u["model"] for u in res.get("unavailable", [])},
+        key=lambda m: (FLOAT_MODELS.index(m) if m in FLOAT_MODELS else len(FLOAT_MODELS), m),
+    )
     unavailable = {u["model"]: {**_model_info(u["model"]), **u} for u in res.get("unavailable", [])}
     binary = {r["model"]: r["binary"] for r in rows} | {m: u.get("binary", False) for m, u in unavailable.items()}
     mflops = {r["model"]: r["mflops"] for r in rows} | {m: u.get("mflops") for m, u in unavailable.items()}
     head = "| Model | " + " | ".join(f"{b}" + (f" (train {t})" if t else "") for b, t in cols) + " | MFLOPs |"
     lines = ([f"**{title}**", ""] if title else []) + [
-        "FPR95 (%) per test body; the training body in parentheses. Lower is better.", "",
-        head, "|" + "---|" * (len(cols) + 2)]
+        "FPR95 (%) per test body; the training body in parentheses. Lower is better.",
+        "",
+        head,
+        "|" + "---|" * (len(cols) + 2),
+    ]
     for group, flag in (("Full-precision descriptors", False), ("Binary descriptors", True)):
         ms = [m for m in models if binary[m] == flag]
         if not ms:
@@ -296,8 +335,7 @@ def format_table(res: dict, title: str | None = None) -> str:
                 if m in unavailable:
                     cells.append("n/a")
                     continue
-                hit = [r for r in rows if r["model"] == m and r["body"] == b
-                       and (m == "sift" or (r["train_body"] or "") == t)]
+                hit = [r for r in rows if r["model"] == m and r["body"] == b and (m == "sift" or (r["train_body"] or "") == t)]
                 cells.append(f"{hit[0]['fpr95']:.2f}" if hit else "—")
             mf = mflops[m]
             lines.append(f"| {m} | " + " | ".join(cells) + f" | {'—' if mf is None else f'{mf:.2f}'} |")

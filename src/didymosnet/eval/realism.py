@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-STAT_NAMES = ["log_mean", "log_contrast", "grad_p50", "grad_p90", "grad_p99", "grad_mean", "dark_frac",
-              "bright_frac", "skew", "kurtosis"] + [f"psd_band{k}" for k in range(6)] + ["grad_anisotropy",
-                                                                                        "laplacian_energy"]
+STAT_NAMES = (
+    ["log_mean", "log_contrast", "grad_p50", "grad_p90", "grad_p99", "grad_mean", "dark_frac", "bright_frac", "skew", "kurtosis"]
+    + [f"psd_band{k}" for k in range(6)]
+    + ["grad_anisotropy", "laplacian_energy"]
+)
 
 
 def patch_statistics(patches: np.ndarray) -> np.ndarray:
@@ -31,21 +33,33 @@ def patch_statistics(patches: np.ndarray) -> np.ndarray:
     g = np.hypot(gx, gy).reshape(n, -1)
     q = np.percentile(g, [50, 90, 99], axis=1).T
     zf = z.reshape(n, -1)
-    skew = (zf ** 3).mean(1)
-    kurt = (zf ** 4).mean(1)
+    skew = (zf**3).mean(1)
+    kurt = (zf**4).mean(1)
     F = np.abs(np.fft.fftshift(np.fft.fft2(z), axes=(1, 2))) ** 2
     S = z.shape[1]
     yy, xx = np.mgrid[:S, :S] - S // 2
     r = np.hypot(yy, xx)
     edges = [1, 2, 3, 5, 8, 11, 16.5]
     psd = np.stack([np.log(F[:, (r >= lo) & (r < hi)].mean(1) + 1e-9) for lo, hi in zip(edges[:-1], edges[1:])], 1)
-    jxx, jyy, jxy = (gx ** 2).mean((1, 2)), (gy ** 2).mean((1, 2)), (gx * gy).mean((1, 2))
-    tr, det = jxx + jyy, jxx * jyy - jxy ** 2
-    aniso = np.sqrt(np.maximum(tr ** 2 - 4 * det, 0)) / np.maximum(tr, 1e-9)
-    lap = (np.gradient(gx, axis=2) + np.gradient(gy, axis=1))
-    return np.column_stack([np.log(mean + 1), np.log(std / np.maximum(mean, 1) + 1e-3), q, g.mean(1),
-                            (zf < -1.5).mean(1), (zf > 1.5).mean(1), skew, np.log(kurt), psd, aniso,
-                            np.log((lap ** 2).mean((1, 2)) + 1e-6)])
+    jxx, jyy, jxy = (gx**2).mean((1, 2)), (gy**2).mean((1, 2)), (gx * gy).mean((1, 2))
+    tr, det = jxx + jyy, jxx * jyy - jxy**2
+    aniso = np.sqrt(np.maximum(tr**2 - 4 * det, 0)) / np.maximum(tr, 1e-9)
+    lap = np.gradient(gx, axis=2) + np.gradient(gy, axis=1)
+    return np.column_stack(
+        [
+            np.log(mean + 1),
+            np.log(std / np.maximum(mean, 1) + 1e-3),
+            q,
+            g.mean(1),
+            (zf < -1.5).mean(1),
+            (zf > 1.5).mean(1),
+            skew,
+            np.log(kurt),
+            psd,
+            aniso,
+            np.log((lap**2).mean((1, 2)) + 1e-6),
+        ]
+    )
 
 
 def _fit_logreg(X, y, l2: float = 1e-2):
@@ -87,10 +101,13 @@ def domain_gap(real: np.ndarray, rendered: np.ndarray, n_max: int = 4000, folds:
         correct += int(((s > 0) == (y[te] > 0.5)).sum())
     pooled = np.sqrt((a.var(0) + b.var(0)) / 2) + 1e-9
     smd = (b.mean(0) - a.mean(0)) / pooled
-    return {"accuracy": 100.0 * correct / len(X), "n_per_class": int(n),
-            "smd_rendered_minus_real": dict(zip(STAT_NAMES, np.round(smd, 3).tolist())),
-            "real_mean": dict(zip(STAT_NAMES, np.round(a.mean(0), 4).tolist())),
-            "rendered_mean": dict(zip(STAT_NAMES, np.round(b.mean(0), 4).tolist()))}
+    return {
+        "accuracy": 100.0 * correct / len(X),
+        "n_per_class": int(n),
+        "smd_rendered_minus_real": dict(zip(STAT_NAMES, np.round(smd, 3).tolist())),
+        "real_mean": dict(zip(STAT_NAMES, np.round(a.mean(0), 4).tolist())),
+        "rendered_mean": dict(zip(STAT_NAMES, np.round(b.mean(0), 4).tolist())),
+    }
 
 
 def keypoint_patches(images, n_per_image: int = 400, masks=None) -> np.ndarray:

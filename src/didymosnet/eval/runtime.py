@@ -32,8 +32,11 @@ import numpy as np
 
 NS = (500, 1000, 5000)
 #: The bundled NEAR MSI Eros frame (didymosnet.data.NEAR_MSI_CLOSE), resized to IMAGE_SIDE².
-DEFAULT_IMAGE = Path(os.environ.get("DIDYMOSNET_BENCH_IMAGE",
-                                    str(Path(__file__).resolve().parents[1] / "data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit")))
+DEFAULT_IMAGE = Path(
+    os.environ.get(
+        "DIDYMOSNET_BENCH_IMAGE", str(Path(__file__).resolve().parents[1] / "data/near_msi_eros/m0157063318f4_2p_iof_gbl.fit")
+    )
+)
 IMAGE_SIDE = 1024
 
 #: (row name, detector, describer, model): describer ∈ sift | orb | xfeat | superpoint | torch | engine.
@@ -110,8 +113,7 @@ class _Row:
             from ..extractors import load_describer
 
             # one forward pass over all N patches (batch ≥ any n), as the table has always timed it
-            d = load_describer(model, backend=describer, threads=threads, allow_random=True, cache=False,
-                               batch=1 << 30)
+            d = load_describer(model, backend=describer, threads=threads, allow_random=True, cache=False, batch=1 << 30)
             net = d.net
             self.size_kb = count(net).size_kb
             self.net = net
@@ -163,8 +165,11 @@ class _Row:
             import cv2
 
             t0 = time.perf_counter()
-            cvf = cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True) if self.describer == "sift" \
+            cvf = (
+                cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True)
+                if self.describer == "sift"
                 else cv2.ORB_create(nfeatures=n)
+            )
             kps = cvf.detect(img, None)[:n]
             t1 = time.perf_counter()
             _, desc = cvf.compute(img, kps)
@@ -262,20 +267,34 @@ def _run_benchmark(threads, repeats, ns, image, rows, log) -> dict:
     for row in prepared:
         per_n = {}
         for n in ns:
-            per_n[str(n)] = {k: round(statistics.median(times[row.name, n, k]), 3)
-                             for k in ("detect_ms", "extract_ms", "describe_ms", "match_ms")}
+            per_n[str(n)] = {
+                k: round(statistics.median(times[row.name, n, k]), 3)
+                for k in ("detect_ms", "extract_ms", "describe_ms", "match_ms")
+            }
             per_n[str(n)]["n"] = counts[row.name, n]
         big = str(max(ns))
         nbig = max(per_n[big]["n"], 1)
         dense = row.describer in ("superpoint", "xfeat")  # dense detect-and-describe: no per-descriptor cost
-        results.append({"feature": row.name, "threads": threads,
-                        "ms_per_desc": None if dense else round(per_n[big]["describe_ms"] / nbig, 5),
-                        "size_kb": None if row.size_kb is None else round(row.size_kb, 2),
-                        "file_kb": None if row.file_kb is None else round(row.file_kb, 2),
-                        "per_n": per_n})
-    return {"results": results, "machine": machine(), "image": img_desc, "repeats": repeats,
-            "torch": torch.__version__, "numba": numba.__version__, "numpy": np.__version__,
-            "opencv": cv2.__version__}
+        results.append(
+            {
+                "feature": row.name,
+                "threads": threads,
+                "ms_per_desc": None if dense else round(per_n[big]["describe_ms"] / nbig, 5),
+                "size_kb": None if row.size_kb is None else round(row.size_kb, 2),
+                "file_kb": None if row.file_kb is None else round(row.file_kb, 2),
+                "per_n": per_n,
+            }
+        )
+    return {
+        "results": results,
+        "machine": machine(),
+        "image": img_desc,
+        "repeats": repeats,
+        "torch": torch.__version__,
+        "numba": numba.__version__,
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+    }
 
 
 def ratios(res: dict) -> dict:
@@ -284,8 +303,14 @@ def ratios(res: dict) -> dict:
     rows = {r["feature"]: r for r in res["results"]}
     out = {}
     hy = rows.get("dog+hynet")
-    for k in ("dog+didymosnet", "fast+didymosnet_pm", "fast+didymosnet_pmp",
-              "dog+didymosnet (torch)", "fast+didymosnet_pm (torch)", "fast+didymosnet_pmp (torch)"):
+    for k in (
+        "dog+didymosnet",
+        "fast+didymosnet_pm",
+        "fast+didymosnet_pmp",
+        "dog+didymosnet (torch)",
+        "fast+didymosnet_pm (torch)",
+        "fast+didymosnet_pmp (torch)",
+    ):
         if hy and k in rows and rows[k]["ms_per_desc"] > 0:
             out[f"hynet/{k} ms_per_desc"] = round(hy["ms_per_desc"] / rows[k]["ms_per_desc"], 2)
     big = str(max(int(n) for r in res["results"] for n in r["per_n"]))
@@ -296,13 +321,19 @@ def ratios(res: dict) -> dict:
     ext = [r["per_n"][big]["extract_ms"] for r in res["results"] if r["per_n"][big]["extract_ms"] > 0]
     if ext:
         out[f"max extract_ms at {big}"] = round(max(ext), 2)
+
     # end to end at 1000 features (detect + cut + describe; issue #18's targets)
     def e2e(k):
         p = rows[k]["per_n"].get("1000") if k in rows else None
         return None if p is None else p["detect_ms"] + p["extract_ms"] + p["describe_ms"]
 
-    for a, b in (("fast+didymosnet_pmp", "sift"), ("dog+didymosnet", "sift"), ("dog0+didymosnet", "sift"),
-                 ("xfeat", "fast+didymosnet_pmp"), ("fast+didymosnet_pm", "sift")):
+    for a, b in (
+        ("fast+didymosnet_pmp", "sift"),
+        ("dog+didymosnet", "sift"),
+        ("dog0+didymosnet", "sift"),
+        ("xfeat", "fast+didymosnet_pmp"),
+        ("fast+didymosnet_pm", "sift"),
+    ):
         ta, tb = e2e(a), e2e(b)
         if ta and tb:
             out[f"{a}/{b} end-to-end at 1000"] = round(ta / tb, 3)
@@ -312,8 +343,9 @@ def ratios(res: dict) -> dict:
 def format_markdown(res: dict) -> str:
     """Table 3-style Markdown: total extraction time (detect/extract/describe) and match time per n."""
     ns = sorted({int(n) for r in res["results"] for n in r["per_n"]})
-    head = "| feature | threads | ms/desc | " + " | ".join(f"{n}: extract (det/cut/desc) | {n}: match" for n in ns) \
-        + " | size KB |"
+    head = (
+        "| feature | threads | ms/desc | " + " | ".join(f"{n}: extract (det/cut/desc) | {n}: match" for n in ns) + " | size KB |"
+    )
     lines = [head, "|" + "---|" * (3 + 2 * len(ns) + 1)]
     for r in res["results"]:
         cells = []
@@ -324,8 +356,7 @@ def format_markdown(res: dict) -> str:
             cells.append(f"{p['match_ms']:.1f}")
         size = "—" if r["size_kb"] is None else f"{r['size_kb']:.0f}"
         mpd = "—" if r["ms_per_desc"] is None else f"{r['ms_per_desc']:.4f}"
-        lines.append(f"| {r['feature']} | {r['threads']} | {mpd} | " + " | ".join(cells)
-                     + f" | {size} |")
+        lines.append(f"| {r['feature']} | {r['threads']} | {mpd} | " + " | ".join(cells) + f" | {size} |")
     return "\n".join(lines)
 
 
@@ -370,16 +401,26 @@ def profile_engine(engine, repeats: int = 200, seed: int = 0) -> list[dict]:
     z = K.aligned_empty(K.Z_MAX, np.float32)
     xpad, lev, words = np.empty(34 * 34, np.float32), np.empty(K.LEV_MAX, np.float32), np.empty(1024, np.uint32)
     fo, ho = np.zeros(K.Z_MAX, np.float32), np.zeros(64, np.uint8)
-    out = [{"layer": "input FRN + conv0 (FP) + FRN/TLU/pack", "us": round(timed(
-        rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words), 2)}]
+    out = [
+        {
+            "layer": "input FRN + conv0 (FP) + FRN/TLU/pack",
+            "us": round(timed(rep_first, img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words), 2),
+        }
+    ]
     K._first_layer(img, e.f0, e.w0, e.fb0, a0, e.npad0, xpad, z, lev, words)
     src, dst = a0, a1
     for tab in e.tabs:
         us = timed(rep_layer, tab, src, dst, e.wbits, e.fpar, rows, acc, z, fo, ho, lev, words)
         g = timed(rep_gemm, tab, rows, e.wbits, acc, z)
         macs = int(tab[K.T_HOUT] ** 2 * tab[K.T_COUT] * tab[K.T_KK])
-        out.append({"layer": f"binary {tab[K.T_CIN]}→{tab[K.T_COUT]} k{tab[K.T_K]} s{tab[K.T_S]} "
-                             f"out {tab[K.T_HOUT]}²", "us": round(us, 2), "gemm_us": round(g, 2),
-                    "binary_macs": macs, "gemm_gmacs": round(macs / g / 1e3, 1)})
+        out.append(
+            {
+                "layer": f"binary {tab[K.T_CIN]}→{tab[K.T_COUT]} k{tab[K.T_K]} s{tab[K.T_S]} out {tab[K.T_HOUT]}²",
+                "us": round(us, 2),
+                "gemm_us": round(g, 2),
+                "binary_macs": macs,
+                "gemm_gmacs": round(macs / g / 1e3, 1),
+            }
+        )
         src, dst = dst, src
     return out

@@ -93,6 +93,7 @@ class ShownPair:
 
 # ----------------------------------------------------------------------------- metrics
 
+
 def match_metrics(matches: np.ndarray, gt_ia: np.ndarray, gt_ib: np.ndarray, n_features: int) -> dict:
     """Precision / recall / accuracy (fractions) of putative ``matches`` (M, 2) (index into A, B)
     against one-to-one GT matches ``gt_ia[k] ↔ gt_ib[k]``; ``n_features`` = keypoints of A.
@@ -108,14 +109,20 @@ def match_metrics(matches: np.ndarray, gt_ia: np.ndarray, gt_ib: np.ndarray, n_f
     matched[matches[:, 0]] = True
     nonmatch_ok = int(np.sum(~matched & (gt_of < 0)))
     nc, npu, ngt = int(correct.sum()), len(matches), len(gt_ia)
-    return {"putative": npu, "correct": nc, "gt": ngt, "correct_nonmatches": nonmatch_ok,
-            "precision": nc / npu if npu else 0.0,
-            "recall": nc / ngt if ngt else float("nan"),
-            "accuracy": (nc + nonmatch_ok) / n_features if n_features else float("nan"),
-            "correct_mask": correct}
+    return {
+        "putative": npu,
+        "correct": nc,
+        "gt": ngt,
+        "correct_nonmatches": nonmatch_ok,
+        "precision": nc / npu if npu else 0.0,
+        "recall": nc / ngt if ngt else float("nan"),
+        "accuracy": (nc + nonmatch_ok) / n_features if n_features else float("nan"),
+        "correct_mask": correct,
+    }
 
 
 # ----------------------------------------------------------------------------- scenes and pairs
+
 
 def overlap(va, vb, stride: int = 8, occlusion_tol: float = 0.01) -> float:
     """Fraction of A's valid pixels (grid of ``stride`` px) visible and unoccluded in B."""
@@ -166,6 +173,7 @@ def sample_pairs(sd: SceneData, conf: StereoConf, stats: dict | None = None) -> 
 
 # ----------------------------------------------------------------------------- features (pass 1)
 
+
 def _jsonable(v):
     if isinstance(v, Path):
         return str(v)
@@ -187,9 +195,16 @@ def config_hash(cfg: dict) -> str:
 
 def _feature_arrays(feat, img) -> dict:
     kp = feat.keypoints
-    return {"kp_xy": kp.xy, "scales": kp.scale, "scores": kp.score, "descriptors": feat.descriptors,
-            "image_size": img.shape[::-1], "angles": kp.angle, "octaves": np.asarray(kp.octave),
-            "attrs": {"detector": kp.detector}}
+    return {
+        "kp_xy": kp.xy,
+        "scales": kp.scale,
+        "scores": kp.score,
+        "descriptors": feat.descriptors,
+        "image_size": img.shape[::-1],
+        "angles": kp.angle,
+        "octaves": np.asarray(kp.octave),
+        "attrs": {"detector": kp.detector},
+    }
 
 
 # ----------------------------------------------------------------------------- Dask tasks (didymosnet.cluster)
@@ -204,8 +219,11 @@ def _c_extract(feature, n, weights_dir, superpoint_weights, scene_path, i) -> di
     """Features of image ``i`` of a scene on a worker (the extractor is built once per worker)."""
     from ..cluster import worker_cache
 
-    ext = worker_cache(("stereo-ext", feature, n, str(weights_dir), str(superpoint_weights)),
-                       lambda: _extractor_or_reason(feature, n, weights_dir, superpoint_weights)[0], size=4)
+    ext = worker_cache(
+        ("stereo-ext", feature, n, str(weights_dir), str(superpoint_weights)),
+        lambda: _extractor_or_reason(feature, n, weights_dir, superpoint_weights)[0],
+        size=4,
+    )
     img = _c_scene(scene_path).scene.load_image(i)
     return _feature_arrays(ext(img), img)
 
@@ -250,8 +268,15 @@ def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, 
         if client is not None and todo:  # computed on the cluster, written here in image order
             from ..cluster import run_tasks
 
-            got = dict(run_tasks(client, _c_extract, [(*ext_args, str(sd.path.resolve()), i) for i in todo],
-                                 f"{sd.key} {ext.name} n={n}", unit="img"))
+            got = dict(
+                run_tasks(
+                    client,
+                    _c_extract,
+                    [(*ext_args, str(sd.path.resolve()), i) for i in todo],
+                    f"{sd.key} {ext.name} n={n}",
+                    unit="img",
+                )
+            )
             for k, i in enumerate(todo):
                 h5files.write_features(f, sd.name(i), **got[k])
                 f.flush()
@@ -268,12 +293,19 @@ def read_cached_features(f, key):
     from ..features.detect import Keypoints
 
     d = h5files.read_image_features(f, key, f.filename, keys=FEATURE_KEYS)
-    kp = Keypoints(d["keypoints"], d["scales"], d["angles"], d["scores"], d["octaves"],
-                   h5files.get_text(f[key], "detector", f.filename, "sift"))
+    kp = Keypoints(
+        d["keypoints"],
+        d["scales"],
+        d["angles"],
+        d["scores"],
+        d["octaves"],
+        h5files.get_text(f[key], "detector", f.filename, "sift"),
+    )
     return kp, d["descriptors"]
 
 
 # ----------------------------------------------------------------------------- scoring (pass 2)
+
 
 def score_pair(kpa, da, kpb, db, va, vb, conf: StereoConf) -> dict:
     """Metrics and pose error of one pair (module docstring); also the matches for plots."""
@@ -288,14 +320,16 @@ def score_pair(kpa, da, kpb, db, va, vb, conf: StereoConf) -> dict:
     gt = correspond_pair(a, b, va, vb, max_px=conf.max_px, occlusion_tol=conf.occlusion_tol, scale_tol=np.inf)
     res = match_metrics(m, gt.ia, gt.ib, len(kpa))
     R_gt, t_gt = relative_pose(va.R, va.t, vb.R, vb.t)
-    res["pose_error"] = relative_pose_error(kpa.xy[m[:, 0]], kpb.xy[m[:, 1]], va.cam.K, vb.cam.K, R_gt, t_gt,
-                                            conf.ransac_px, conf.ransac_conf, conf.ransac_iters)
+    res["pose_error"] = relative_pose_error(
+        kpa.xy[m[:, 0]], kpb.xy[m[:, 1]], va.cam.K, vb.cam.K, R_gt, t_gt, conf.ransac_px, conf.ransac_conf, conf.ransac_iters
+    )
     res["matches"] = m
     return res
 
 
 def summarize(per_pair: list[dict]) -> dict:
     """Means over pairs (percent) and pose AUC (percent) of per-pair results."""
+
     def mean(k):
         v = np.array([p[k] for p in per_pair], np.float64)
         v = v[np.isfinite(v)]
@@ -303,17 +337,36 @@ def summarize(per_pair: list[dict]) -> dict:
 
     errs = [p["pose_error"] for p in per_pair]
     auc = [100.0 * a for a in pose_auc(errs, AUC_THRESHOLDS)] if errs else [None] * 3
-    return {"n_pairs": len(per_pair),
-            "matches": float(np.mean([p["putative"] for p in per_pair])) if per_pair else None,
-            "precision": mean("precision"), "recall": mean("recall"), "accuracy": mean("accuracy"),
-            "auc5": auc[0], "auc10": auc[1], "auc20": auc[2],
-            "gt_matches": float(np.mean([p["gt"] for p in per_pair])) if per_pair else None}
+    return {
+        "n_pairs": len(per_pair),
+        "matches": float(np.mean([p["putative"] for p in per_pair])) if per_pair else None,
+        "precision": mean("precision"),
+        "recall": mean("recall"),
+        "accuracy": mean("accuracy"),
+        "auc5": auc[0],
+        "auc10": auc[1],
+        "auc20": auc[2],
+        "gt_matches": float(np.mean([p["gt"] for p in per_pair])) if per_pair else None,
+    }
 
 
 def _unavailable(scene, feature, n, reason, n_images=None) -> dict:
-    return {"scene": scene, "n_images": n_images, "feature": feature, "n_features": n, "available": False, "reason": reason,
-            "n_pairs": 0, "matches": None, "precision": None, "recall": None, "accuracy": None,
-            "auc5": None, "auc10": None, "auc20": None}
+    return {
+        "scene": scene,
+        "n_images": n_images,
+        "feature": feature,
+        "n_features": n,
+        "available": False,
+        "reason": reason,
+        "n_pairs": 0,
+        "matches": None,
+        "precision": None,
+        "recall": None,
+        "accuracy": None,
+        "auc5": None,
+        "auc10": None,
+        "auc20": None,
+    }
 
 
 def _extractor_or_reason(feature: str, n: int, weights_dir=None, superpoint_weights=None):
@@ -327,8 +380,18 @@ def _extractor_or_reason(feature: str, n: int, weights_dir=None, superpoint_weig
         return None, str(e)
 
 
-def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_stereo", conf: StereoConf | None = None,
-                    weights_dir=None, superpoint_weights=None, figures: bool = False, log=None, cluster=None) -> dict:
+def evaluate_stereo(
+    scenes,
+    features,
+    n_features=(500, 1000),
+    out_dir="eval_stereo",
+    conf: StereoConf | None = None,
+    weights_dir=None,
+    superpoint_weights=None,
+    figures: bool = False,
+    log=None,
+    cluster=None,
+) -> dict:
     """Run the benchmark on every scene × feature × n; returns ``{"results", "config"}``.
 
     ``figures``: also return ``"figures"``, a list of :class:`ShownPair` (per scene, the pair with
@@ -349,12 +412,10 @@ def evaluate_stereo(scenes, features, n_features=(500, 1000), out_dir="eval_ster
             from ..cluster import client_for
 
             client = stack.enter_context(client_for(cluster, log))
-        return _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, figures,
-                         log, client)
+        return _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, figures, log, client)
 
 
-def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, figures, log,
-              client) -> dict:
+def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoint_weights, figures, log, client) -> dict:
     conf = conf or StereoConf()
     from ..extractors import check_features
 
@@ -383,16 +444,19 @@ def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoi
                     continue
                 if getattr(ext, "weights", None) is not None:
                     weights_used[feat] = {"path": str(ext.weights), "version": ext.version}
-                path = export_features(sd, ids, ext, n, cache, log, client,
-                                       (feat, n, weights_dir, superpoint_weights))
+                path = export_features(sd, ids, ext, n, cache, log, client, (feat, n, weights_dir, superpoint_weights))
                 scored = {}
                 if client is not None:
                     from ..cluster import run_tasks
 
                     todo = [(k, a, b) for k, (a, b, _, _) in enumerate(pairs)]
-                    chunks = [todo[s:s + PAIR_CHUNK] for s in range(0, len(todo), PAIR_CHUNK)]
-                    for _, res in run_tasks(client, _c_score, [(str(sd.path.resolve()), str(path.resolve()), conf, c)
-                                                               for c in chunks], f"{sd.key} {feat} n={n}: pairs"):
+                    chunks = [todo[s : s + PAIR_CHUNK] for s in range(0, len(todo), PAIR_CHUNK)]
+                    for _, res in run_tasks(
+                        client,
+                        _c_score,
+                        [(str(sd.path.resolve()), str(path.resolve()), conf, c) for c in chunks],
+                        f"{sd.key} {feat} n={n}: pairs",
+                    ):
                         scored.update(res)
                 per = []
                 with h5files.open_h5(path) as f:
@@ -404,15 +468,36 @@ def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoi
                         per.append(r)
                         if figures and n == max(n_features):
                             plot_data.setdefault(sd.key, {}).setdefault(feat, []).append(
-                                PairMatches(feat, bool(ext.binary), (a, b), kpa.xy, kpb.xy, r["matches"],
-                                            r["correct_mask"], r["gt"], r["pose_error"]))
+                                PairMatches(
+                                    feat,
+                                    bool(ext.binary),
+                                    (a, b),
+                                    kpa.xy,
+                                    kpb.xy,
+                                    r["matches"],
+                                    r["correct_mask"],
+                                    r["gt"],
+                                    r["pose_error"],
+                                )
+                            )
                 s = summarize(per)
-                rec = {"scene": sd.key, "scene_dir": str(sp), "n_images": len(sd.ids), "feature": feat,
-                       "n_features": n, "available": True, "binary": bool(ext.binary), **s,
-                       "version": ext.version, "config_hash": config_hash(extractor_config(ext, n))}
-                log(f"{sd.key} {feat} n={n}: {s['n_pairs']} pairs, matches {_f(s['matches'], 0)}, "
+                rec = {
+                    "scene": sd.key,
+                    "scene_dir": str(sp),
+                    "n_images": len(sd.ids),
+                    "feature": feat,
+                    "n_features": n,
+                    "available": True,
+                    "binary": bool(ext.binary),
+                    **s,
+                    "version": ext.version,
+                    "config_hash": config_hash(extractor_config(ext, n)),
+                }
+                log(
+                    f"{sd.key} {feat} n={n}: {s['n_pairs']} pairs, matches {_f(s['matches'], 0)}, "
                     f"P {_f(s['precision'])} R {_f(s['recall'])} A {_f(s['accuracy'])} "
-                    f"AUC {_f(s['auc5'])}/{_f(s['auc10'])}/{_f(s['auc20'])}")
+                    f"AUC {_f(s['auc5'])}/{_f(s['auc10'])}/{_f(s['auc20'])}"
+                )
                 results.append(rec)
         if figures and sd.key in plot_data:
             # the shown pair: most ground-truth matches summed over the features (most covisible)
@@ -424,10 +509,15 @@ def _evaluate(scenes, features, n_features, out_dir, conf, weights_dir, superpoi
                 rows = [d for d in chosen if d.binary == binary]
                 if rows:
                     shown.append(ShownPair(sd.key, str(sp), (sd.name(a), sd.name(b)), (a, b), binary, rows))
-    cfg = {**asdict(conf), "scenes": [str(s) for s in scenes], "features": list(features),
-           "n_features": list(n_features), "weights_dir": None if weights_dir is None else str(weights_dir),
-           "superpoint_weights": None if superpoint_weights is None else str(superpoint_weights),
-           "weights_used": weights_used}
+    cfg = {
+        **asdict(conf),
+        "scenes": [str(s) for s in scenes],
+        "features": list(features),
+        "n_features": list(n_features),
+        "weights_dir": None if weights_dir is None else str(weights_dir),
+        "superpoint_weights": None if superpoint_weights is None else str(superpoint_weights),
+        "weights_used": weights_used,
+    }
     out = {"results": results, "config": cfg}
     if figures:
         out["figures"] = shown
@@ -439,6 +529,7 @@ def _f(v, nd=1):
 
 
 # ----------------------------------------------------------------------------- outputs
+
 
 def format_table(res: dict) -> str:
     """Table 2 layout: full-precision then binary descriptors, per scene; values for the
@@ -459,9 +550,12 @@ def format_table(res: dict) -> str:
     npair = {s: max((r["n_pairs"] for r in rows if r["scene"] == s), default=0) for s in scenes}
     nimg = {s: next((r.get("n_images") for r in rows if r["scene"] == s and r.get("n_images")), "") for s in scenes}
     what = f"{lo} ({hi}) features" if hi != lo else f"{lo} features"
-    lines = [f"Values for {what}; P, R, A and AUC in percent; mean over image pairs.", "",
-             "| Dataset | # Images | # Pairs | Feature | # Matches | P | R | A | AUC@5° | AUC@10° | AUC@20° |",
-             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Values for {what}; P, R, A and AUC in percent; mean over image pairs.",
+        "",
+        "| Dataset | # Images | # Pairs | Feature | # Matches | P | R | A | AUC@5° | AUC@10° | AUC@20° |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for title, flag in (("Full-precision descriptors", False), ("Binary descriptors", True)):
         fs = [f for f in feats if is_bin(f) == flag]
         if not fs:
@@ -481,8 +575,11 @@ def format_table(res: dict) -> str:
                             c += f" ({_f(b[key], nd)})"
                         cells.append(c)
                 first = k == 0
-                lines.append(f"| {s if first else ''} | {nimg[s] if first else ''} | {npair[s] if first else ''} | {f} | "
-                             + " | ".join(cells) + " |")
+                lines.append(
+                    f"| {s if first else ''} | {nimg[s] if first else ''} | {npair[s] if first else ''} | {f} | "
+                    + " | ".join(cells)
+                    + " |"
+                )
     un = sorted({r["feature"] for r in rows if not r.get("available", True)})
     if un:
         lines += ["", "n/a: unavailable (no weights): " + ", ".join(un) + "."]

@@ -39,12 +39,35 @@ from .sift import SIFT
 from .superpoint import SuperPointExtractor
 from .xfeat import XFeatExtractor
 
-__all__ = ["Extractor", "Features", "Unavailable", "Describer", "load_describer", "get_extractor",
-           "make_extractor", "check_features", "list_features", "PRESETS", "EXTRACTORS", "N_FEATURES",
-           "MIN_IMAGE_SIDE", "check_image", "SIFT", "ORB", "PatchNet", "SuperPointExtractor", "XFeatExtractor"]
+__all__ = [
+    "Extractor",
+    "Features",
+    "Unavailable",
+    "Describer",
+    "load_describer",
+    "get_extractor",
+    "make_extractor",
+    "check_features",
+    "list_features",
+    "PRESETS",
+    "EXTRACTORS",
+    "N_FEATURES",
+    "MIN_IMAGE_SIDE",
+    "check_image",
+    "SIFT",
+    "ORB",
+    "PatchNet",
+    "SuperPointExtractor",
+    "XFeatExtractor",
+]
 
-EXTRACTORS: dict[str, type] = {"sift": SIFT, "orb": ORB, "patchnet": PatchNet, "superpoint": SuperPointExtractor,
-                               "xfeat": XFeatExtractor}
+EXTRACTORS: dict[str, type] = {
+    "sift": SIFT,
+    "orb": ORB,
+    "patchnet": PatchNet,
+    "superpoint": SuperPointExtractor,
+    "xfeat": XFeatExtractor,
+}
 
 #: Named configurations (hloc's ``confs``): ``extractor`` (a key of :data:`EXTRACTORS`), its
 #: ``conf`` and a one-line description. Options given to :func:`get_extractor` override ``conf``.
@@ -53,8 +76,11 @@ PRESETS: dict[str, dict] = {
     "orb": {"extractor": "orb", "conf": {}, "about": "OpenCV ORB: FAST pyramid + 256-bit rBRIEF"},
     "dog+hynet": {"extractor": "patchnet", "conf": {}, "about": "DoG, 16η patches, HyNet (PyTorch FP32)"},
     "dog+didymosnet": {"extractor": "patchnet", "conf": {}, "about": "DoG, 16η patches, DidymosNet (engine)"},
-    "dog0+didymosnet": {"extractor": "patchnet", "conf": {},
-                        "about": "DoG from octave 0 (no 2× upsampling), 16η patches, DidymosNet (engine)"},
+    "dog0+didymosnet": {
+        "extractor": "patchnet",
+        "conf": {},
+        "about": "DoG from octave 0 (no 2× upsampling), 16η patches, DidymosNet (engine)",
+    },
     "fast+didymosnet_pm": {"extractor": "patchnet", "conf": {}, "about": "FAST, 31η patches, DidymosNet± (engine)"},
     "fast+didymosnet_pmp": {"extractor": "patchnet", "conf": {}, "about": "FAST, 31η patches, DidymosNet±′ (engine)"},
     "superpoint": {"extractor": "superpoint", "conf": {}, "about": "SuperPoint (a user-supplied weights file)"},
@@ -96,8 +122,14 @@ def get_extractor(name: str, **conf) -> Extractor:
     return cls(name, **conf) if cls is PatchNet else cls(**conf)
 
 
-def make_extractor(feature: str, n_features: int = N_FEATURES, weights=None, weights_dir=None,
-                   superpoint_weights=None, allow_random: bool = False) -> Extractor:
+def make_extractor(
+    feature: str,
+    n_features: int = N_FEATURES,
+    weights=None,
+    weights_dir=None,
+    superpoint_weights=None,
+    allow_random: bool = False,
+) -> Extractor:
     """An extractor from CLI-level options: ``weights`` (a file) or ``weights_dir`` (holding
     ``<model>.pt``) for dog+MODEL / fast+MODEL, ``superpoint_weights`` for superpoint.
     UserError for a bad name or an option that does not apply; :class:`Unavailable` when the

@@ -48,8 +48,9 @@ class Extractor:
         self.name = name or self.name
         bad = set(conf) - set(self.default_conf)
         if bad:
-            raise UserError(f"unknown option(s) {sorted(bad)} for feature {self.name!r}; "
-                            f"valid: {', '.join(sorted(self.default_conf))}")
+            raise UserError(
+                f"unknown option(s) {sorted(bad)} for feature {self.name!r}; valid: {', '.join(sorted(self.default_conf))}"
+            )
         self.conf = {**self.default_conf, **conf}
 
     @property

@@ -22,6 +22,7 @@ from ..outputs import file_sha16
 from .base import Unavailable
 
 from ..defaults import WEIGHTS_DIR  # the shipped weights, found without importing the torch-based zoo
+
 BACKENDS = ("engine", "torch")
 
 
@@ -59,7 +60,7 @@ class Describer:
         out = []
         with torch.inference_mode():
             for s in range(0, len(patches), self.batch):
-                d = self.net(prepare_patches(patches[s:s + self.batch]))
+                d = self.net(prepare_patches(patches[s : s + self.batch]))
                 out.append(pack_binary(d) if self.binary else d.float().numpy())
         if not out:
             return np.zeros((0, self.dim // 8), np.uint8) if self.binary else np.zeros((0, self.dim), np.float32)
@@ -109,8 +110,15 @@ def _store(net, model: str, weights: Path) -> None:
         pass
 
 
-def load_describer(model: str, weights=None, backend: str | None = None, threads: int | None = None,
-                   allow_random: bool = False, cache: bool = True, batch: int = 2048) -> Describer:
+def load_describer(
+    model: str,
+    weights=None,
+    backend: str | None = None,
+    threads: int | None = None,
+    allow_random: bool = False,
+    cache: bool = True,
+    batch: int = 2048,
+) -> Describer:
     """The descriptor of zoo ``model`` with ``weights`` (a file; None: the shipped file).
 
     ``backend``: "engine" or "torch"; None picks the engine for nets with binary layers.
@@ -137,8 +145,9 @@ def load_describer(model: str, weights=None, backend: str | None = None, threads
 
     spec = get_spec(model)  # UserError listing the models on a bad name
     if weights is None and not allow_random:
-        raise Unavailable(f"no pretrained weights are shipped for {model!r}; pass a weights file "
-                          f"(--weights) trained with `didymosnet train`")
+        raise Unavailable(
+            f"no pretrained weights are shipped for {model!r}; pass a weights file (--weights) trained with `didymosnet train`"
+        )
     net = build_model(model)
     meta = (load_weights(net, weights) or {}) if weights is not None else {}
     net.eval()

@@ -25,8 +25,14 @@ class PatchNet(Extractor):
     ``allow_random`` (random weights when none are shipped: benchmarks only).
     """
 
-    default_conf = {"n_features": N_FEATURES, "weights": None, "backend": None, "threads": None, "batch": 4096,
-                    "allow_random": False}
+    default_conf = {
+        "n_features": N_FEATURES,
+        "weights": None,
+        "backend": None,
+        "threads": None,
+        "batch": 4096,
+        "allow_random": False,
+    }
 
     def __init__(self, name: str, **conf) -> None:
         super().__init__(name, **conf)
@@ -36,8 +42,7 @@ class PatchNet(Extractor):
         self.detector, self._det_kw = DETECTORS[det]
         self.model_name = model
         c = self.conf
-        self.describer = load_describer(model, c["weights"], c["backend"], c["threads"], c["allow_random"],
-                                        batch=int(c["batch"]))
+        self.describer = load_describer(model, c["weights"], c["backend"], c["threads"], c["allow_random"], batch=int(c["batch"]))
         self.binary, self.dim = self.describer.binary, self.describer.dim
         self.backend, self.weights, self.net = self.describer.backend, self.describer.weights, self.describer.net
 

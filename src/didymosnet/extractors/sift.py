@@ -18,8 +18,7 @@ class SIFT(Extractor):
         import cv2
 
         n = int(self.conf["n_features"])
-        sift = cv2.SIFT_create(nfeatures=n, contrastThreshold=self.conf["contrast_threshold"],
-                               enable_precise_upscale=True)
+        sift = cv2.SIFT_create(nfeatures=n, contrastThreshold=self.conf["contrast_threshold"], enable_precise_upscale=True)
         m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
         cvk = sorted(sift.detect(img, m), key=lambda k: -k.response)[: n or None]
         if len(cvk) == 0:

@@ -22,12 +22,17 @@ class SuperPointExtractor(Extractor):
     def __init__(self, name: str | None = None, **conf) -> None:
         super().__init__(name, **conf)
         if not self.conf["weights"]:
-            raise Unavailable("superpoint needs a weights file (--superpoint-weights); no genuine SuperPoint "
-                              "weights ship with didymosnet or can be downloaded here")
+            raise Unavailable(
+                "superpoint needs a weights file (--superpoint-weights); no genuine SuperPoint "
+                "weights ship with didymosnet or can be downloaded here"
+            )
         from ..models.superpoint import SuperPoint, load_weights
 
-        net = SuperPoint(nms_radius=self.conf["nms_radius"], keypoint_threshold=self.conf["keypoint_threshold"],
-                         max_keypoints=self.conf["n_features"])
+        net = SuperPoint(
+            nms_radius=self.conf["nms_radius"],
+            keypoint_threshold=self.conf["keypoint_threshold"],
+            max_keypoints=self.conf["n_features"],
+        )
         self.weights = Path(self.conf["weights"])
         if not self.weights.is_file():
             raise Unavailable(f"SuperPoint weights not found: {self.weights}")

@@ -10,7 +10,17 @@ from .detect import PATCH_FACTOR, Keypoints, detect, detect_fast, detect_sift
 from .io import list_images, read_frames, read_gray, read_gray_16, to_uint8
 
 __all__ = [
-    "Keypoints", "detect", "detect_sift", "detect_fast", "PATCH_FACTOR",
-    "cut_patches", "cut_keypoints", "Pyramid",
-    "read_gray", "read_gray_16", "read_frames", "list_images", "to_uint8",
+    "Keypoints",
+    "detect",
+    "detect_sift",
+    "detect_fast",
+    "PATCH_FACTOR",
+    "cut_patches",
+    "cut_keypoints",
+    "Pyramid",
+    "read_gray",
+    "read_gray_16",
+    "read_frames",
+    "list_images",
+    "to_uint8",
 ]

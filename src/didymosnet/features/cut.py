@@ -67,8 +67,9 @@ class Pyramid:
         return self._blurred[o]
 
 
-def cut_patches(img, xy, side, angle=None, out: int = 32, upright: bool = False,
-                border: str = "replicate", dtype=np.uint8) -> np.ndarray:
+def cut_patches(
+    img, xy, side, angle=None, out: int = 32, upright: bool = False, border: str = "replicate", dtype=np.uint8
+) -> np.ndarray:
     """Cut N oriented square patches, resampled to ``out``×``out``.
 
     Args:
@@ -117,15 +118,16 @@ def cut_patches(img, xy, side, angle=None, out: int = 32, upright: bool = False,
         src = pyr.level(int(lev))
         idx_all = np.flatnonzero(k == lev)
         for i0 in range(0, len(idx_all), _REMAP_MAX_ROWS):  # cv2.remap: dst rows < 32767
-            idx = idx_all[i0:i0 + _REMAP_MAX_ROWS]
+            idx = idx_all[i0 : i0 + _REMAP_MAX_ROWS]
             a, b = A[idx, None, None], B[idx, None, None]
             mx = cx[idx, None, None] + a * u  # (m, 1, out), then in place (same rounding order)
             mx = mx + b * v
             my = cy[idx, None, None] - b * u
             my = my + a * v
             m = len(idx)
-            patch = cv2.remap(src, mx.reshape(m, out * out), my.reshape(m, out * out),
-                              cv2.INTER_LINEAR, borderMode=bmode, borderValue=0)
+            patch = cv2.remap(
+                src, mx.reshape(m, out * out), my.reshape(m, out * out), cv2.INTER_LINEAR, borderMode=bmode, borderValue=0
+            )
             patch = patch.reshape(m, out, out)
             if dtype == np.uint8 and patch.dtype != np.uint8:
                 patch = np.clip(np.rint(patch), 0, 255)
@@ -133,9 +135,9 @@ def cut_patches(img, xy, side, angle=None, out: int = 32, upright: bool = False,
     return res
 
 
-def cut_keypoints(img, kp, out: int = 32, upright: bool = False, border: str = "replicate",
-                  dtype=np.uint8) -> np.ndarray:
+def cut_keypoints(img, kp, out: int = 32, upright: bool = False, border: str = "replicate", dtype=np.uint8) -> np.ndarray:
     """Patches of side ``kp.patch_side`` (16η SIFT / 31η FAST) for a
     :class:`~didymosnet.features.detect.Keypoints` set; (N, out, out)."""
-    return cut_patches(img, kp.xy, kp.patch_side, None if upright else kp.angle, out=out,
-                       upright=upright, border=border, dtype=dtype)
+    return cut_patches(
+        img, kp.xy, kp.patch_side, None if upright else kp.angle, out=out, upright=upright, border=border, dtype=dtype
+    )

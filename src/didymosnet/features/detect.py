@@ -61,8 +61,7 @@ class Keypoints:
 
     def select(self, idx) -> "Keypoints":
         """Subset by integer indices or boolean mask."""
-        return Keypoints(self.xy[idx], self.scale[idx], self.angle[idx], self.score[idx],
-                         self.octave[idx], self.detector)
+        return Keypoints(self.xy[idx], self.scale[idx], self.angle[idx], self.score[idx], self.octave[idx], self.detector)
 
     @property
     def patch_side(self) -> np.ndarray:
@@ -82,8 +81,10 @@ class Keypoints:
             layer = np.clip(np.rint(t), 1, 3)
             xi = np.clip(t - layer, -0.5, 0.5)
             octv = (octv & 255) | (layer.astype(np.int64) << 8) | (np.rint((xi + 0.5) * 255).astype(np.int64) << 16)
-        return [cv2.KeyPoint(float(x), float(y), float(s * k), float(a), float(r), int(o))
-                for (x, y), s, a, r, o in zip(self.xy, self.scale, deg, self.score, octv)]
+        return [
+            cv2.KeyPoint(float(x), float(y), float(s * k), float(a), float(r), int(o))
+            for (x, y), s, a, r, o in zip(self.xy, self.scale, deg, self.score, octv)
+        ]
 
     @classmethod
     def from_cv(cls, kps, detector: str = "sift") -> "Keypoints":
@@ -127,8 +128,9 @@ def _check(img: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(img)
 
 
-def detect_sift(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None,
-                first_octave: int = -1, **sift_params) -> Keypoints:
+def detect_sift(
+    img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None, first_octave: int = -1, **sift_params
+) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
 
     ``n_features`` keeps the strongest responses (0 = all). As in OpenCV, a location with
@@ -161,14 +163,26 @@ def detect_sift(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray 
     kp = Keypoints.from_cv(sift.detect(small, ms), "sift")
     if len(kp):
         f = np.array([w / wh, h / hh], np.float32)
-        kp = Keypoints(((kp.xy + 0.5) * f - 0.5).astype(np.float32), (kp.scale * f.mean()).astype(np.float32),
-                       kp.angle, kp.score, kp.octave + 1, "sift")
+        kp = Keypoints(
+            ((kp.xy + 0.5) * f - 0.5).astype(np.float32),
+            (kp.scale * f.mean()).astype(np.float32),
+            kp.angle,
+            kp.score,
+            kp.octave + 1,
+            "sift",
+        )
     return _sorted(kp)
 
 
-def detect_fast(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None,
-                scale_factor: float = 1.2, n_levels: int = 8, fast_threshold: int = 20,
-                edge_threshold: int = 31) -> Keypoints:
+def detect_fast(
+    img: np.ndarray,
+    n_features: int = N_FEATURES,
+    mask: np.ndarray | None = None,
+    scale_factor: float = 1.2,
+    n_levels: int = 8,
+    fast_threshold: int = 20,
+    edge_threshold: int = 31,
+) -> Keypoints:
     """FAST keypoints on an image pyramid, exactly as ORB detects them (``cv2.ORB``
     ``detect`` only: Harris-ranked FAST-9 corners, intensity-centroid orientation).
 
@@ -178,9 +192,14 @@ def detect_fast(img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray 
     import cv2
 
     img = _check(img)
-    orb = cv2.ORB_create(nfeatures=int(n_features), scaleFactor=float(scale_factor),
-                         nlevels=int(n_levels), edgeThreshold=int(edge_threshold),
-                         fastThreshold=int(fast_threshold), patchSize=31)
+    orb = cv2.ORB_create(
+        nfeatures=int(n_features),
+        scaleFactor=float(scale_factor),
+        nlevels=int(n_levels),
+        edgeThreshold=int(edge_threshold),
+        fastThreshold=int(fast_threshold),
+        patchSize=31,
+    )
     m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
     kps = orb.detect(img, m)
     return _sorted(Keypoints.from_cv(kps, "fast"))

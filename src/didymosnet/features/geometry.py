@@ -22,8 +22,9 @@ FAIL_DEG = 180.0  # pose error of a failed estimate
 MIN_POSE_MATCHES = 5
 
 
-def verify(p0: np.ndarray, p1: np.ndarray, method: str = "fundamental", ransac_px: float = RANSAC_PX,
-           K0=None, K1=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray | None]:
+def verify(
+    p0: np.ndarray, p1: np.ndarray, method: str = "fundamental", ransac_px: float = RANSAC_PX, K0=None, K1=None, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray | None]:
     """RANSAC on putative correspondences p0, p1 (M, 2) px → (inlier mask (M,) bool, model 3×3 or None)."""
     import cv2
 
@@ -95,8 +96,9 @@ def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999,
     na, nb = normalise(xa, Ka), normalise(xb, Kb)
     f = np.mean([Ka[0][0], Ka[1][1], Kb[0][0], Kb[1][1]])
     try:
-        E, inl = cv2.findEssentialMat(na, nb, np.eye(3), method=cv2.RANSAC, prob=conf, threshold=ransac_px / f,
-                                       maxIters=int(max_iters))
+        E, inl = cv2.findEssentialMat(
+            na, nb, np.eye(3), method=cv2.RANSAC, prob=conf, threshold=ransac_px / f, maxIters=int(max_iters)
+        )
     except cv2.error:
         return None
     if E is None or E.size == 0 or E.shape[0] % 3:
@@ -116,8 +118,9 @@ def estimate_pose(xa, xb, Ka, Kb, ransac_px: float = 1.0, conf: float = 0.99999,
     return best[1], best[2], best[3]
 
 
-def relative_pose_error(xa, xb, Ka, Kb, R_gt, t_gt, ransac_px: float = 1.0, conf: float = 0.99999,
-                        max_iters: int = 1000) -> float:
+def relative_pose_error(
+    xa, xb, Ka, Kb, R_gt, t_gt, ransac_px: float = 1.0, conf: float = 0.99999, max_iters: int = 1000
+) -> float:
     """Pose error (degrees) of the pose estimated from matched pixels; 180° when < 5 matches or
     the estimation fails (never raises)."""
     est = estimate_pose(xa, xb, Ka, Kb, ransac_px, conf, max_iters)

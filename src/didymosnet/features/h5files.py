@@ -129,7 +129,7 @@ def _read_in_child(items, path, timeout: float) -> list:
             data = ("\0" + type(e).__name__).encode()
         try:
             while data:
-                data = data[os.write(w, data):]
+                data = data[os.write(w, data) :]
         finally:
             os._exit(0)
     os.close(w)
@@ -164,8 +164,9 @@ def open_h5(path, mode="r"):
     except FileNotFoundError:
         raise UserError(f"file not found: {path}") from None
     except OSError as e:
-        raise UserError(f"cannot open HDF5 file {path} ({str(e).splitlines()[0][:120]}); "
-                        "delete it or pass a different --out") from None
+        raise UserError(
+            f"cannot open HDF5 file {path} ({str(e).splitlines()[0][:120]}); delete it or pass a different --out"
+        ) from None
 
 
 def visit_items(f, fn) -> None:
@@ -226,12 +227,14 @@ def check_header(f, path, feature: str, version: str, what="features") -> None:
     if have_f is None:
         return
     if have_f != feature or have_v != version:
-        raise UserError(f"{path} holds {what} of {have_f} ({have_v}), not {feature} ({version}); "
-                        "use another --out or --overwrite")
+        raise UserError(
+            f"{path} holds {what} of {have_f} ({have_v}), not {feature} ({version}); use another --out or --overwrite"
+        )
 
 
-def write_features(f, name: str, kp_xy, scales, scores, descriptors, image_size, angles=None,
-                   octaves=None, attrs: dict | None = None) -> None:
+def write_features(
+    f, name: str, kp_xy, scales, scores, descriptors, image_size, angles=None, octaves=None, attrs: dict | None = None
+) -> None:
     """Write one image group completely (see module docstring for shapes); ``angles`` (N,)
     radians and ``octaves`` (N,) are optional extra datasets (the stereo benchmark's cache)."""
     if get_text(f, "descriptor_layout", f.filename, "") != DESCRIPTOR_LAYOUT:
@@ -294,11 +297,11 @@ def read_image_features(f, name: str, path, keys=FEATURE_KEYS) -> dict:
             a = _read_checked(g, k, where, lambda s: len(s) == 2 and s[1] == 2 and s[0] <= MAX_KEYPOINTS, "f")
         elif k == "descriptors":
             if dn:  # hloc layout (D, N) → (N, D)
-                a = np.ascontiguousarray(_read_checked(
-                    g, k, where, lambda s: len(s) == 2 and 0 < s[0] <= 4096 and s[1] <= MAX_KEYPOINTS, "fu").T)
+                a = np.ascontiguousarray(
+                    _read_checked(g, k, where, lambda s: len(s) == 2 and 0 < s[0] <= 4096 and s[1] <= MAX_KEYPOINTS, "fu").T
+                )
             else:
-                a = _read_checked(g, k, where, lambda s: len(s) == 2 and 0 < s[1] <= 4096 and s[0] <= MAX_KEYPOINTS,
-                                  "fu")
+                a = _read_checked(g, k, where, lambda s: len(s) == 2 and 0 < s[1] <= 4096 and s[0] <= MAX_KEYPOINTS, "fu")
             if a.dtype.kind == "u" and a.dtype != np.uint8:
                 raise UserError(f"{where}/descriptors: binary descriptors must be uint8, got {a.dtype}")
         elif k in ("scales", "scores", "angles"):
@@ -337,9 +340,13 @@ def pair_key(name0: str, name1: str) -> str:
 
 
 def write_matches(f, name0, name1, matches0, scores0, attrs: dict) -> None:
-    _commit_group(f, pair_key(name0, name1),
-                  {"matches0": np.asarray(matches0, np.int32), "matching_scores0": np.asarray(scores0, np.float32)},
-                  attrs={"name0": name0, "name1": name1, **attrs}, links={"scores0": "matching_scores0"})
+    _commit_group(
+        f,
+        pair_key(name0, name1),
+        {"matches0": np.asarray(matches0, np.int32), "matching_scores0": np.asarray(scores0, np.float32)},
+        attrs={"name0": name0, "name1": name1, **attrs},
+        links={"scores0": "matching_scores0"},
+    )
 
 
 def _set_attr(attrs, k, v) -> None:
@@ -355,6 +362,7 @@ def read_matches(path) -> dict:
 
     groups = []
     with open_h5(path) as f:
+
         def visit(name, obj):
             if isinstance(obj, h5py.Group) and "matches0" in obj and not name.startswith(TMP):
                 where = f"{path}: {name}"
@@ -373,6 +381,7 @@ def read_matches(path) -> dict:
                         v = obj.attrs[k]
                         d[k] = v.item() if hasattr(v, "item") else v
                 groups.append((d, obj, text))
+
         visit_items(f, visit)
         vals = iter(get_texts([(obj, k) for _, obj, text in groups for k in text], path))
         out = {}
@@ -394,8 +403,9 @@ def write_header(f, feature: str, version: str, **extra) -> None:
     set_text(f.attrs, "keypoint_convention", KEYPOINT_CONVENTION)
     if "descriptor_layout" not in f.attrs:
         if list_groups(f):  # an old (N, D) file being extended: keep its layout
-            raise UserError(f"{f.filename} holds features in the old (N, D) descriptor layout; "
-                            "extract into a new file (or pass --overwrite)")
+            raise UserError(
+                f"{f.filename} holds features in the old (N, D) descriptor layout; extract into a new file (or pass --overwrite)"
+            )
         set_text(f.attrs, "descriptor_layout", DESCRIPTOR_LAYOUT)
     for k, v in extra.items():
         _set_attr(f.attrs, k, v if isinstance(v, (str, int, float)) else json.dumps(v))

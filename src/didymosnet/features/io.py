@@ -32,8 +32,7 @@ import numpy as np
 
 from ..errors import UserError
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm",
-                    ".fit", ".fits", ".fts", ".gif")
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".fit", ".fits", ".fts", ".gif")
 FITS_EXTENSIONS = (".fit", ".fits", ".fts")
 STRETCH_PERCENTILES = (0.1, 99.9)
 
@@ -138,12 +137,12 @@ def _fits_precheck(path: Path, max_hdus: int = 64) -> None:
                 if len(block) < 2880:
                     return  # astropy reports the truncation
                 for i in range(0, 2880, 80):
-                    key = block[i:i + 8].decode("ascii", "replace").strip()
+                    key = block[i : i + 8].decode("ascii", "replace").strip()
                     if key == "END":
                         end = True
                         break
-                    if block[i + 8:i + 10] == b"= ":
-                        cards.setdefault(key, block[i + 10:i + 80].split(b"/")[0].strip())
+                    if block[i + 8 : i + 10] == b"= ":
+                        cards.setdefault(key, block[i + 10 : i + 80].split(b"/")[0].strip())
                 if end:
                     break
             if not end:
@@ -161,7 +160,7 @@ def _fits_precheck(path: Path, max_hdus: int = 64) -> None:
 
             naxis = card_int("NAXIS", 0, 999)
             bitpix = card_int("BITPIX", -64, 64)
-            dims = [card_int(f"NAXIS{k}", 0, 2 ** 31 - 1) for k in range(1, naxis + 1)]
+            dims = [card_int(f"NAXIS{k}", 0, 2**31 - 1) for k in range(1, naxis + 1)]
             n = int(np.prod(dims, dtype=object)) if dims else 0
             if "GROUPS" in cards and dims and dims[0] == 0:
                 return  # random groups: rare, leave it to astropy
@@ -291,9 +290,18 @@ def read_frames(path: str | Path, stretch: bool = True) -> list[np.ndarray]:
                 frames.append(to_uint8(a) if stretch else a.copy())
     except UserError:
         raise
-    except (UnidentifiedImageError, OSError, ValueError, EOFError, TypeError, IndexError, KeyError, MemoryError,
-            struct.error,
-            Image.DecompressionBombError) as e:
+    except (
+        UnidentifiedImageError,
+        OSError,
+        ValueError,
+        EOFError,
+        TypeError,
+        IndexError,
+        KeyError,
+        MemoryError,
+        struct.error,
+        Image.DecompressionBombError,
+    ) as e:
         first = (str(e).splitlines() or [type(e).__name__])[0][:160]
         raise UserError(f"cannot read image frames from {path}: {first}") from None
     if not frames:

@@ -13,8 +13,9 @@ from .io import read_gray
 
 # OSIRIS-REx SamCam TAG sequence (400×400): the TAGSAM head and arm, lower left of the view.
 # Polygon (x, y) in pixels of a 400×400 frame, drawn with a ~10 px margin around the arm.
-TAG_ARM_POLYGON = np.array([(112, 140), (252, 138), (318, 196), (318, 312), (262, 372), (250, 400),
-                            (148, 400), (148, 262), (112, 232)], np.int32)
+TAG_ARM_POLYGON = np.array(
+    [(112, 140), (252, 138), (318, 196), (318, 312), (262, 372), (250, 400), (148, 400), (148, 262), (112, 232)], np.int32
+)
 
 
 def tag_mask(shape=(400, 400)) -> np.ndarray:

@@ -25,10 +25,13 @@ from numba.extending import intrinsic
 def popcount64(typingctx, x):
     """Hardware popcount of a 64-bit integer (``llvm.ctpop.i64``; vpopcntq when vectorised)."""
     if isinstance(x, types.Integer) and x.bitwidth == 64:
+
         def codegen(context, builder, sig, args):
             return builder.ctpop(args[0])
+
         return types.uint64(types.uint64), codegen
     return None
+
 
 _BIG = np.int32(1 << 30)
 ROW_BLOCK = 512  # rows of desc0 per sgemm block in float matching
@@ -53,8 +56,12 @@ def _hamming_mnn(a, bt, nchunks, row_j, row_d1, row_d2, col_i, col_d):
             for w in range(0, w4, 4):  # 4 words (256 bits) per pass over the columns
                 a0, a1, a2, a3 = a[i, w], a[i, w + 1], a[i, w + 2], a[i, w + 3]
                 for j in range(n1):
-                    d[j] += np.int32(popcount64(a0 ^ bt[w, j]) + popcount64(a1 ^ bt[w + 1, j])
-                                     + popcount64(a2 ^ bt[w + 2, j]) + popcount64(a3 ^ bt[w + 3, j]))
+                    d[j] += np.int32(
+                        popcount64(a0 ^ bt[w, j])
+                        + popcount64(a1 ^ bt[w + 1, j])
+                        + popcount64(a2 ^ bt[w + 2, j])
+                        + popcount64(a3 ^ bt[w + 3, j])
+                    )
             for w in range(w4, W):
                 av = a[i, w]
                 for j in range(n1):

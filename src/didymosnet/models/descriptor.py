@@ -138,8 +138,7 @@ class DescriptorNet(nn.Module):
 
 def _make_conv(cs: ConvSpec, scaling: str, out_hw: tuple[int, int]) -> nn.Module:
     if cs.binary:
-        return BinaryConv2d(cs.cin, cs.cout, cs.kernel, cs.stride, cs.padding, bias=cs.bias,
-                            scaling=scaling, out_hw=out_hw)
+        return BinaryConv2d(cs.cin, cs.cout, cs.kernel, cs.stride, cs.padding, bias=cs.bias, scaling=scaling, out_hw=out_hw)
     return nn.Conv2d(cs.cin, cs.cout, cs.kernel, cs.stride, cs.padding, bias=cs.bias)
 
 

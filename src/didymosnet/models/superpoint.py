@@ -30,14 +30,23 @@ from torch import nn
 
 from ..errors import UserError
 
-ENCODER = (("conv1a", 1, 64), ("conv1b", 64, 64), ("conv2a", 64, 64), ("conv2b", 64, 64),
-           ("conv3a", 64, 128), ("conv3b", 128, 128), ("conv4a", 128, 128), ("conv4b", 128, 128))
+ENCODER = (
+    ("conv1a", 1, 64),
+    ("conv1b", 64, 64),
+    ("conv2a", 64, 64),
+    ("conv2b", 64, 64),
+    ("conv3a", 64, 128),
+    ("conv3b", 128, 128),
+    ("conv4a", 128, 128),
+    ("conv4b", 128, 128),
+)
 CELL = 8
 
 
 def simple_nms(scores: torch.Tensor, radius: int) -> torch.Tensor:
     """Non-maximum suppression of a (B, H, W) score map within a (2r+1)² window (max-pool based,
     with the reference implementation's two suppression refinements)."""
+
     def pool(x):
         return F.max_pool2d(x, kernel_size=2 * radius + 1, stride=1, padding=radius)
 
@@ -107,7 +116,7 @@ class SuperPoint(nn.Module):
                 sc, idx = torch.topk(sc, k)
                 yx = yx[idx]
             kp = yx.flip(1).float()
-            out.append({"keypoints": kp, "scores": sc, "descriptors": sample_descriptors(kp, desc[i:i + 1])})
+            out.append({"keypoints": kp, "scores": sc, "descriptors": sample_descriptors(kp, desc[i : i + 1])})
         return out
 
 

@@ -39,14 +39,19 @@ def _trunk(binary: bool) -> tuple[ConvSpec, ...]:
     return tuple(ConvSpec(ci, co, 3, s, 1, binary=binary and i > 0) for i, (ci, co, s) in enumerate(chans))
 
 
-def _spec(conv7: str, trunk_binary: bool, head_binary: bool = False, dim: int = 128,
-          binary_descriptor: bool = False, scaling: str = "none") -> NetSpec:
+def _spec(
+    conv7: str,
+    trunk_binary: bool,
+    head_binary: bool = False,
+    dim: int = 128,
+    binary_descriptor: bool = False,
+    scaling: str = "none",
+) -> NetSpec:
     blocks = _trunk(trunk_binary)
     if conv7 == "8x8":
         head = ConvSpec(128, dim, 8, 1, 0, bias=False)
     else:  # 2·Conv(2,2) + Conv(2,1)
-        blocks += (ConvSpec(128, 128, 2, 2, 0, binary=head_binary),
-                   ConvSpec(128, 128, 2, 2, 0, binary=head_binary))
+        blocks += (ConvSpec(128, 128, 2, 2, 0, binary=head_binary), ConvSpec(128, 128, 2, 2, 0, binary=head_binary))
         head = ConvSpec(128, dim, 2, 1, 0, binary=head_binary)
     return NetSpec(blocks=blocks, head=head, binary_descriptor=binary_descriptor, scaling=scaling)
 
@@ -105,8 +110,14 @@ def save_weights(model: DescriptorNet, path, meta: dict | None = None, half: boo
     if half:
         sd = {k: v.half() if v.is_floating_point() else v for k, v in sd.items()}
         meta = {**(meta or {}), "stored_dtype": "float16"}
-    blob = {"format": WEIGHTS_FORMAT, "version": WEIGHTS_VERSION, "model": model.name,
-            "state_dict": sd, "checksum": _state_checksum(sd), "meta": dict(meta or {})}
+    blob = {
+        "format": WEIGHTS_FORMAT,
+        "version": WEIGHTS_VERSION,
+        "model": model.name,
+        "state_dict": sd,
+        "checksum": _state_checksum(sd),
+        "meta": dict(meta or {}),
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     torch.save(blob, tmp)
@@ -132,8 +143,11 @@ def read_weights(path) -> dict:
     if blob.get("version") != WEIGHTS_VERSION:
         raise UserError(f"{path}: weights format version {blob.get('version')} is not supported (expected {WEIGHTS_VERSION})")
     sd = blob.get("state_dict")
-    if not isinstance(sd, dict) or not all(isinstance(v, torch.Tensor) for v in sd.values()) \
-            or _state_checksum(sd) != blob.get("checksum"):
+    if (
+        not isinstance(sd, dict)
+        or not all(isinstance(v, torch.Tensor) for v in sd.values())
+        or _state_checksum(sd) != blob.get("checksum")
+    ):
         raise UserError(f"{path}: checksum mismatch (corrupt weights file)")
     return blob
 
@@ -182,8 +196,9 @@ def _simhash_head(model: DescriptorNet, src: dict, seed: int = 0) -> list[str]:
     sign(Gᵀ(W·x + b − μ)/σ). With A = Gᵀ·diag(1/σ): head weights A·W, bias A·b and BN running
     mean A·μ give the same sign (BN's division by a positive scale does not change it)."""
     if model.spec.head.binary or not model.binary_descriptor:
-        raise UserError("init.head: simhash needs a binary-descriptor model with a full-precision head "
-                        f"(didymosnet_pm), not {model.name!r}")
+        raise UserError(
+            f"init.head: simhash needs a binary-descriptor model with a full-precision head (didymosnet_pm), not {model.name!r}"
+        )
     w, b = src["head.weight"].double(), src.get("head.bias")
     mu, var = src["head_norm.running_mean"].double(), src["head_norm.running_var"].double()
     if w.shape[1:] != model.head.weight.shape[1:]:
@@ -196,7 +211,7 @@ def _simhash_head(model: DescriptorNet, src: dict, seed: int = 0) -> list[str]:
         if model.head.bias is not None:
             model.head.bias.copy_((A @ (b.double() if b is not None else torch.zeros(w.shape[0]))).float())
         model.head_norm.running_mean.copy_((A @ mu).float())
-        model.head_norm.running_var.copy_(((A ** 2) @ var).float())
+        model.head_norm.running_var.copy_(((A**2) @ var).float())
     return ["head.weight", "head.bias", "head_norm.running_mean", "head_norm.running_var"]
 
 
@@ -233,8 +248,7 @@ def warm_start(model: DescriptorNet, ref, head: str = "fresh", seed: int = 0) ->
             if is_head:
                 kept.append(k)
                 continue
-            raise UserError(f"{path}: layer {k!r} has shape {tuple(src[k].shape)}, "
-                            f"{model.name!r} needs {tuple(v.shape)}")
+            raise UserError(f"{path}: layer {k!r} has shape {tuple(src[k].shape)}, {model.name!r} needs {tuple(v.shape)}")
         copied.append(k)
     extra = sorted(set(src) - set(own))
     if extra:
@@ -252,8 +266,7 @@ def warm_start(model: DescriptorNet, ref, head: str = "fresh", seed: int = 0) ->
         set_ = _simhash_head(model, src, seed)
         kept = [k for k in kept if k not in set_]
         copied += set_
-    return {"source": blob.get("model"), "path": str(path), "copied": copied, "kept": kept, "tau_reset": n_reset,
-            "head": head}
+    return {"source": blob.get("model"), "path": str(path), "copied": copied, "kept": kept, "tau_reset": n_reset, "head": head}
 
 
 def _reset_binary_input_tau(model: DescriptorNet, src_binary: list[bool] | None = None) -> int:

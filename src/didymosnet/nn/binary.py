@@ -91,9 +91,17 @@ class BinaryConv2d(nn.Conv2d):
     Input (N, C_in, H, W) real activations; output (N, C_out, H', W') float.
     """
 
-    def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int = 1,
-                 padding: int = 0, bias: bool = True, scaling: str = "none",
-                 out_hw: tuple[int, int] | None = None) -> None:
+    def __init__(
+        self,
+        in_channels: int,
+        out_channels: int,
+        kernel_size: int,
+        stride: int = 1,
+        padding: int = 0,
+        bias: bool = True,
+        scaling: str = "none",
+        out_hw: tuple[int, int] | None = None,
+    ) -> None:
         super().__init__(in_channels, out_channels, kernel_size, stride=stride, padding=padding, bias=bias)
         if scaling not in SCALINGS:
             raise ValueError(f"unknown scaling {scaling!r}; valid: {', '.join(SCALINGS)}")

@@ -17,8 +17,24 @@ from .storage import ConcatPatches, PairSampler, PatchDataset, track_pairs
 from .grouping import build_tracks, scale_check_tracks, union_find
 
 __all__ = [
-    "make_patches", "make_homographic_patches", "ConcatPatches", "default_conf", "resolve_conf", "format_stats",
-    "REASONS", "View", "ImageKeypoints", "Correspondences", "image_keypoints", "correspond_pair",
-    "select_pairs", "perspective_matrix", "build_tracks", "scale_check_tracks", "union_find",
-    "PatchDataset", "PairSampler", "track_pairs",
+    "make_patches",
+    "make_homographic_patches",
+    "ConcatPatches",
+    "default_conf",
+    "resolve_conf",
+    "format_stats",
+    "REASONS",
+    "View",
+    "ImageKeypoints",
+    "Correspondences",
+    "image_keypoints",
+    "correspond_pair",
+    "select_pairs",
+    "perspective_matrix",
+    "build_tracks",
+    "scale_check_tracks",
+    "union_find",
+    "PatchDataset",
+    "PairSampler",
+    "track_pairs",
 ]

@@ -34,19 +34,19 @@ from .grouping import build_tracks, scale_check_tracks
 VERSION = 1
 
 default_conf = {
-    "detector": "sift",        # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
-    "n_features": 2000,        # keypoints per image (the dataset recipe)
+    "detector": "sift",  # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
+    "n_features": 2000,  # keypoints per image (the dataset recipe)
     "contrast_threshold": 0.04,  # SIFT DoG contrast threshold (OpenCV/Lowe default 0.04)
-    "max_perspective": 60.0,   # degrees, pairs above are not matched
+    "max_perspective": 60.0,  # degrees, pairs above are not matched
     "min_perspective": 0.0,
-    "max_pairs": None,         # per scene, random subset (None = all)
-    "max_px": 3.0,             # correspondence tolerance, pixels
-    "occlusion_tol": 0.01,     # relative range disagreement that means "occluded"
-    "scale_tol": 0.25,         # relative scale tolerance (Brown et al. 2010)
-    "angle_tol": None,         # degrees: orientation check (not in the paper; None = off)
+    "max_pairs": None,  # per scene, random subset (None = all)
+    "max_px": 3.0,  # correspondence tolerance, pixels
+    "occlusion_tol": 0.01,  # relative range disagreement that means "occluded"
+    "scale_tol": 0.25,  # relative scale tolerance (Brown et al. 2010)
+    "angle_tol": None,  # degrees: orientation check (not in the paper; None = off)
     "patch_size": 32,
     "border": "replicate",
-    "inside_only": True,       # drop keypoints whose rotated patch would leave the image
+    "inside_only": True,  # drop keypoints whose rotated patch would leave the image
     "upright": False,
     "seed": 0,
 }
@@ -98,8 +98,14 @@ def _detect_image(scene, conf, i, view):
     if conf["inside_only"] and len(kp):
         kp = kp.select(patch_inside(kp, img.shape))
     ik = image_keypoints(kp, view)
-    return i, {"xy": ik.kp.xy, "scale": ik.kp.scale, "angle": ik.kp.angle, "score": ik.kp.score,
-               "octave": ik.kp.octave, "n_detected": np.array(n_det)}
+    return i, {
+        "xy": ik.kp.xy,
+        "scale": ik.kp.scale,
+        "angle": ik.kp.angle,
+        "score": ik.kp.score,
+        "octave": ik.kp.octave,
+        "n_detected": np.array(n_det),
+    }
 
 
 def patch_inside(kp, shape) -> np.ndarray:
@@ -114,8 +120,16 @@ def patch_inside(kp, shape) -> np.ndarray:
 def _pair_worker(p):
     conf = _G["conf"]
     i, j = _G["pairs"][p]
-    r = correspond_pair(_G["kps"][i], _G["kps"][j], _G["views"][i], _G["views"][j], conf["max_px"],
-                   conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))
+    r = correspond_pair(
+        _G["kps"][i],
+        _G["kps"][j],
+        _G["views"][i],
+        _G["views"][j],
+        conf["max_px"],
+        conf["occlusion_tol"],
+        conf["scale_tol"],
+        conf.get("angle_tol"),
+    )
     return p, r
 
 
@@ -131,8 +145,7 @@ def _cut_image(scene, conf, i, kp):
 
     cv2.setNumThreads(1)
     img = _load_u8(scene, scene.image_ids[i])
-    return i, cut_keypoints(img, kp, out=conf["patch_size"], upright=conf["upright"],
-                            border=conf["border"])
+    return i, cut_keypoints(img, kp, out=conf["patch_size"], upright=conf["upright"], border=conf["border"])
 
 
 # --------------------------------------------------------------------------- Dask tasks (didymosnet.cluster)
@@ -182,12 +195,27 @@ def _c_pairs(scene_dir, conf, kp_file, chunk):
     from ..cluster import worker_cache
 
     def ik(i):
-        return worker_cache(("ik", _stamp(kp_file), i), lambda: image_keypoints(_c_kp(kp_file, i, conf["detector"]),
-                                                                        _c_view(scene_dir, i)))
+        return worker_cache(
+            ("ik", _stamp(kp_file), i), lambda: image_keypoints(_c_kp(kp_file, i, conf["detector"]), _c_view(scene_dir, i))
+        )
+
     out = []
     for p, i, j in chunk:
-        out.append((p, correspond_pair(ik(i), ik(j), _c_view(scene_dir, i), _c_view(scene_dir, j), conf["max_px"],
-                                  conf["occlusion_tol"], conf["scale_tol"], conf.get("angle_tol"))))
+        out.append(
+            (
+                p,
+                correspond_pair(
+                    ik(i),
+                    ik(j),
+                    _c_view(scene_dir, i),
+                    _c_view(scene_dir, j),
+                    conf["max_px"],
+                    conf["occlusion_tol"],
+                    conf["scale_tol"],
+                    conf.get("angle_tol"),
+                ),
+            )
+        )
     return out
 
 
@@ -237,8 +265,10 @@ def _save_npz(path: Path, **arrays):
 
 
 def _no_depth_error(scene):
-    return UserError(f"scene {scene.root} has no depth maps: render them with "
-                     f"`didymosnet render --scene {scene.root} --mesh FILE --depth-only`")
+    return UserError(
+        f"scene {scene.root} has no depth maps: render them with "
+        f"`didymosnet render --scene {scene.root} --mesh FILE --depth-only`"
+    )
 
 
 def _open_scene(path):
@@ -269,26 +299,27 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
     kp_file = work / f"s{k:03d}_keypoints.npz"
     if kp_file.is_file():
         z = np.load(kp_file)
-        raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave", "n_detected")}
-               for i in range(n)}
+        raw = {i: {f: z[f"{i}_{f}"] for f in ("xy", "scale", "angle", "score", "octave", "n_detected")} for i in range(n)}
     elif client is not None:
         from ..cluster import run_tasks
 
-        raw = dict(r for _, r in run_tasks(client, _c_detect, [(str(scene.root), conf, i) for i in range(n)],
-                                           f"{scene.body}: detect", progress, unit="img"))
+        raw = dict(
+            r
+            for _, r in run_tasks(
+                client, _c_detect, [(str(scene.root), conf, i) for i in range(n)], f"{scene.body}: detect", progress, unit="img"
+            )
+        )
         _save_npz(kp_file, **{f"{i}_{f}": v for i, d in raw.items() for f, v in d.items()})
     else:
         raw = dict(_map(_detect_worker, list(range(n)), workers, f"{scene.body}: detect", progress))
         _save_npz(kp_file, **{f"{i}_{f}": v for i, d in raw.items() for f, v in d.items()})
     kps = []
     for i in range(n):
-        kp = Keypoints(raw[i]["xy"], raw[i]["scale"], raw[i]["angle"], raw[i]["score"],
-                       raw[i]["octave"], conf["detector"])
+        kp = Keypoints(raw[i]["xy"], raw[i]["scale"], raw[i]["angle"], raw[i]["score"], raw[i]["octave"], conf["detector"])
         kps.append(image_keypoints(kp, views[i]))
     _G["n_detected"] = int(sum(int(raw[i]["n_detected"]) for i in range(n)))
     R = np.stack([v.R for v in views]) if views else np.zeros((0, 3, 3))
-    pairs, angles = select_pairs(R, conf["max_perspective"], conf["min_perspective"],
-                                 conf["max_pairs"], seed=[conf["seed"], k])
+    pairs, angles = select_pairs(R, conf["max_perspective"], conf["min_perspective"], conf["max_pairs"], seed=[conf["seed"], k])
     # finished pairs from earlier runs
     results: dict[int, tuple] = {}
     for f in sorted(work.glob(f"s{k:03d}_pairs_*.npz")):
@@ -310,12 +341,15 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
         if not buf:
             return
         offs = np.cumsum([0] + [len(r.ia) for _, r in buf])
-        _save_npz(work / f"s{k:03d}_pairs_{chunk_id:05d}.npz",
-                  pair=np.array([p for p, _ in buf], np.int64), offs=offs,
-                  ia=np.concatenate([r.ia for _, r in buf]).astype(np.int64),
-                  ib=np.concatenate([r.ib for _, r in buf]).astype(np.int64),
-                  res=np.concatenate([r.residual for _, r in buf]).astype(np.float32),
-                  counts=np.array([[r.counts[c] for c in REASONS] for _, r in buf], np.int64))
+        _save_npz(
+            work / f"s{k:03d}_pairs_{chunk_id:05d}.npz",
+            pair=np.array([p for p, _ in buf], np.int64),
+            offs=offs,
+            ia=np.concatenate([r.ia for _, r in buf]).astype(np.int64),
+            ib=np.concatenate([r.ib for _, r in buf]).astype(np.int64),
+            res=np.concatenate([r.residual for _, r in buf]).astype(np.float32),
+            counts=np.array([[r.counts[c] for c in REASONS] for _, r in buf], np.int64),
+        )
         chunk_id += 1
         buf = []
         last = time.monotonic()
@@ -323,14 +357,29 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
     if client is not None:
         from ..cluster import run_tasks
 
-        chunks = [[(p, int(pairs[p][0]), int(pairs[p][1])) for p in todo[s:s + PAIR_CHUNK]]
-                  for s in range(0, len(todo), PAIR_CHUNK)]
-        stream = (pr for _, res in run_tasks(client, _c_pairs, [(str(scene.root), conf, str(kp_file.resolve()), c)
-                                                                 for c in chunks], f"{scene.body}: pairs", progress)
-                  for pr in res)
+        chunks = [
+            [(p, int(pairs[p][0]), int(pairs[p][1])) for p in todo[s : s + PAIR_CHUNK]] for s in range(0, len(todo), PAIR_CHUNK)
+        ]
+        stream = (
+            pr
+            for _, res in run_tasks(
+                client,
+                _c_pairs,
+                [(str(scene.root), conf, str(kp_file.resolve()), c) for c in chunks],
+                f"{scene.body}: pairs",
+                progress,
+            )
+            for pr in res
+        )
     else:
-        stream = _map(_pair_worker, todo, workers, f"{scene.body}: pairs", progress,
-                      chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1)))
+        stream = _map(
+            _pair_worker,
+            todo,
+            workers,
+            f"{scene.body}: pairs",
+            progress,
+            chunksize=max(1, min(16, len(todo) // (8 * max(workers, 1)) or 1)),
+        )
     try:
         for p, r in stream:
             results[p] = (r.ia, r.ib, r.residual, np.array([r.counts[c] for c in REASONS]))
@@ -342,8 +391,22 @@ def _process_scene(k, scene, conf, work: Path, workers: int, progress: bool, log
     return views, kps, results, pairs, angles
 
 
-def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: PatchWriter,
-                  track_offset: int, workers: int, progress: bool, client=None, kp_file=None):
+def _finish_scene(
+    k,
+    scene,
+    conf,
+    views,
+    kps,
+    results,
+    pairs,
+    angles,
+    writer: PatchWriter,
+    track_offset: int,
+    workers: int,
+    progress: bool,
+    client=None,
+    kp_file=None,
+):
     """Stage 3: tracks, scale check, patches; appends to ``writer``. Returns scene stats."""
     n = len(kps)
     sizes = np.array([len(x.kp) for x in kps], np.int64)
@@ -363,7 +426,7 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
         eb.append(offset[j] + ib)
         eres.append(res)
         eang.append(np.full(len(ia), angles[p], np.float32))
-    cat = (lambda x, dt: np.concatenate(x).astype(dt) if x else np.zeros(0, dt))
+    cat = lambda x, dt: np.concatenate(x).astype(dt) if x else np.zeros(0, dt)
     ea, eb = cat(ea, np.int64), cat(eb, np.int64)
     eres, eang = cat(eres, np.float32), cat(eang, np.float32)
     node_xy = np.concatenate([x.kp.xy for x in kps]) if n else np.zeros((0, 2))
@@ -372,8 +435,7 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
     kp_of = nodes - offset[img_of]
     scale = np.array([kps[i].kp.scale[j] for i, j in zip(img_of, kp_of)], np.float64)
     gsd = np.array([kps[i].gsd[j] for i, j in zip(img_of, kp_of)], np.float64)
-    keep, _ = scale_check_tracks(tid, scale, gsd, conf["scale_tol"],
-                                 np.random.default_rng([conf["seed"], k, 1]))
+    keep, _ = scale_check_tracks(tid, scale, gsd, conf["scale_tol"], np.random.default_rng([conf["seed"], k, 1]))
     n_scale_rej = int((~keep).sum())
     nodes, tid, img_of, kp_of = nodes[keep], tid[keep], img_of[keep], kp_of[keep]
     _, tid = np.unique(tid, return_inverse=True)
@@ -383,47 +445,82 @@ def _finish_scene(k, scene, conf, views, kps, results, pairs, angles, writer: Pa
     if client is not None:
         from ..cluster import run_tasks
 
-        cut = dict(r for _, r in run_tasks(client, _c_cut, [(str(scene.root), conf, str(Path(kp_file).resolve()), i, sel)
-                                                            for i, sel in tasks], f"{scene.body}: cut", progress,
-                                           unit="img"))
+        cut = dict(
+            r
+            for _, r in run_tasks(
+                client,
+                _c_cut,
+                [(str(scene.root), conf, str(Path(kp_file).resolve()), i, sel) for i, sel in tasks],
+                f"{scene.body}: cut",
+                progress,
+                unit="img",
+            )
+        )
     else:
         cut = dict(_map(_cut_worker, tasks, workers, f"{scene.body}: cut", progress))
-    first_img = writer.add_images(k, scene.image_ids, np.stack([v.R for v in views]),
-                                  np.stack([scene.center(i) for i in scene.image_ids]),
-                                  [scene.names[i] for i in scene.image_ids])
+    first_img = writer.add_images(
+        k,
+        scene.image_ids,
+        np.stack([v.R for v in views]),
+        np.stack([scene.center(i) for i in scene.image_ids]),
+        [scene.names[i] for i in scene.image_ids],
+    )
     row_of_node = np.full(int(offset[-1]), -1, np.int64)
     first_row = writer.n_patches
     for i, sel in tasks:
         m = img_of == i
         ik = kps[i]
-        row = writer.add_patches(cut[i], track=tid[m] + track_offset,
-                                 image_index=np.full(m.sum(), first_img + i),
-                                 scene=np.full(m.sum(), k), image_id=np.full(m.sum(), scene.image_ids[i]),
-                                 xy=ik.kp.xy[sel], scale=ik.kp.scale[sel], angle=ik.kp.angle[sel],
-                                 gsd=ik.gsd[sel])
+        row = writer.add_patches(
+            cut[i],
+            track=tid[m] + track_offset,
+            image_index=np.full(m.sum(), first_img + i),
+            scene=np.full(m.sum(), k),
+            image_id=np.full(m.sum(), scene.image_ids[i]),
+            xy=ik.kp.xy[sel],
+            scale=ik.kp.scale[sel],
+            angle=ik.kp.angle[sel],
+            gsd=ik.gsd[sel],
+        )
         row_of_node[nodes[m]] = row + np.arange(m.sum())
     ra, rb = row_of_node[ea], row_of_node[eb]
     ok = (ra >= 0) & (rb >= 0)
     writer.add_edges(a=ra[ok], b=rb[ok], residual=eres[ok], perspective=eang[ok])
-    stats = {"body": scene.body, "scene": str(scene.root), "images": n,
-             "detected": _G.get("n_detected", int(sizes.sum())),
-             "keypoints": int(sizes.sum()), "pairs": int(len(pairs)), "pairs_skipped": skipped,
-             "reasons": {r: int(c) for r, c in zip(REASONS, counts)},
-             "track_conflict_patches": tstats["conflict_patches"],
-             "track_duplicates": tstats["duplicates"],
-             "scale_mismatch_track": n_scale_rej,
-             "tracks": int(tid.max() + 1) if len(tid) else 0,
-             "patches": int(writer.n_patches - first_row),
-             "correspondences": int(ok.sum()),
-             "residual_px_median": float(np.median(eres[ok])) if ok.any() else None,
-             "residual_px_p90": float(np.percentile(eres[ok], 90)) if ok.any() else None}
+    stats = {
+        "body": scene.body,
+        "scene": str(scene.root),
+        "images": n,
+        "detected": _G.get("n_detected", int(sizes.sum())),
+        "keypoints": int(sizes.sum()),
+        "pairs": int(len(pairs)),
+        "pairs_skipped": skipped,
+        "reasons": {r: int(c) for r, c in zip(REASONS, counts)},
+        "track_conflict_patches": tstats["conflict_patches"],
+        "track_duplicates": tstats["duplicates"],
+        "scale_mismatch_track": n_scale_rej,
+        "tracks": int(tid.max() + 1) if len(tid) else 0,
+        "patches": int(writer.n_patches - first_row),
+        "correspondences": int(ok.sum()),
+        "residual_px_median": float(np.median(eres[ok])) if ok.any() else None,
+        "residual_px_p90": float(np.percentile(eres[ok], 90)) if ok.any() else None,
+    }
     return stats
 
 
 def _sum_stats(per_scene: list[dict]) -> dict:
-    tot = {"images": 0, "detected": 0, "keypoints": 0, "pairs": 0, "pairs_skipped": 0, "tracks": 0, "patches": 0,
-           "correspondences": 0, "track_conflict_patches": 0, "track_duplicates": 0, "scale_mismatch_track": 0,
-           "reasons": dict.fromkeys(REASONS, 0)}
+    tot = {
+        "images": 0,
+        "detected": 0,
+        "keypoints": 0,
+        "pairs": 0,
+        "pairs_skipped": 0,
+        "tracks": 0,
+        "patches": 0,
+        "correspondences": 0,
+        "track_conflict_patches": 0,
+        "track_duplicates": 0,
+        "scale_mismatch_track": 0,
+        "reasons": dict.fromkeys(REASONS, 0),
+    }
     for s in per_scene:
         for key in tot:
             if key == "reasons":
@@ -460,8 +557,9 @@ def _compact_partial(partial: Path, patch_size: int) -> None:
                 _append_rows(g["edges"][key], f["edges"][key][:n_e])
     except (OSError, KeyError, ValueError) as e:
         tmp.unlink(missing_ok=True)
-        raise UserError(f"{partial}: cannot recover the finished scenes ({type(e).__name__}: {e}); "
-                        "delete it and start again") from None
+        raise UserError(
+            f"{partial}: cannot recover the finished scenes ({type(e).__name__}: {e}); delete it and start again"
+        ) from None
     os.replace(tmp, partial)
 
 
@@ -485,24 +583,50 @@ def _build_scenes(scenes, conf, per_scene, partial, work, workers, progress, log
             w = PatchWriter(f, create=False)
             # undo a scene that was being appended when a previous run died
             w.truncate(int(f.attrs["n_patches"]), int(f.attrs["n_images"]), int(f.attrs["n_edges"]))
-            st = _finish_scene(k, scene, conf, views, kps, results, pairs, angles, w,
-                               int(f.attrs["track_offset"]), workers, progress, client,
-                               work / f"s{k:03d}_keypoints.npz")
+            st = _finish_scene(
+                k,
+                scene,
+                conf,
+                views,
+                kps,
+                results,
+                pairs,
+                angles,
+                w,
+                int(f.attrs["track_offset"]),
+                workers,
+                progress,
+                client,
+                work / f"s{k:03d}_keypoints.npz",
+            )
             st["seconds"] = round(time.monotonic() - ts, 2)
             per_scene.append(st)
-            f.attrs.update(n_patches=w.n_patches, n_images=w.n_images,
-                           n_edges=int(f["edges/a"].shape[0]),
-                           track_offset=int(f.attrs["track_offset"]) + st["tracks"],
-                           scene_stats=json.dumps(per_scene),
-                           build_seconds=elapsed_before + time.monotonic() - t0)
+            f.attrs.update(
+                n_patches=w.n_patches,
+                n_images=w.n_images,
+                n_edges=int(f["edges/a"].shape[0]),
+                track_offset=int(f.attrs["track_offset"]) + st["tracks"],
+                scene_stats=json.dumps(per_scene),
+                build_seconds=elapsed_before + time.monotonic() - t0,
+            )
         _G.clear()
-        log(f"{scene.root}: {st['patches']} patches, {st['tracks']} tracks, "
-            f"{st['pairs']} pairs ({st['pairs_skipped']} without correspondences) in {st['seconds']} s")
+        log(
+            f"{scene.root}: {st['patches']} patches, {st['tracks']} tracks, "
+            f"{st['pairs']} pairs ({st['pairs_skipped']} without correspondences) in {st['seconds']} s"
+        )
 
 
-def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False,
-                 overwrite: bool = False, workers: int = 2, progress: bool = True, log=print,
-                 cluster=None) -> dict:
+def make_patches(
+    scene_dirs,
+    out,
+    conf: dict | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    workers: int = 2,
+    progress: bool = True,
+    log=print,
+    cluster=None,
+) -> dict:
     """Build a patch dataset file ``out`` from scene folders; returns the stats dict.
 
     See the module docstring for the procedure and for ``resume``. ``workers``: processes
@@ -538,8 +662,10 @@ def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False
         try:
             with h5py.File(partial, "r") as f:
                 if f.attrs.get("config") != conf_json or json.loads(f.attrs["scenes"]) != scene_dirs:
-                    raise UserError(f"{partial}: was started with another configuration or scene "
-                                    f"list; delete it or rerun with the same options")
+                    raise UserError(
+                        f"{partial}: was started with another configuration or scene "
+                        f"list; delete it or rerun with the same options"
+                    )
                 per_scene = json.loads(f.attrs.get("scene_stats", "[]"))
                 elapsed_before = float(f.attrs.get("build_seconds", 0.0))
         except OSError as e:
@@ -554,11 +680,23 @@ def make_patches(scene_dirs, out, conf: dict | None = None, resume: bool = False
         out.parent.mkdir(parents=True, exist_ok=True)
         with h5py.File(partial, "w") as f:
             PatchWriter(f, create=True, out=conf["patch_size"])
-            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, builder_version=VERSION,
-                           complete=False, detector=conf["detector"], seed=conf["seed"],
-                           config=conf_json, scenes=json.dumps(scene_dirs),
-                           bodies=json.dumps([s.body for s in scenes]), scene_stats="[]",
-                           n_patches=0, n_images=0, n_edges=0, track_offset=0, build_seconds=0.0)
+            f.attrs.update(
+                format=FORMAT,
+                version=FORMAT_VERSION,
+                builder_version=VERSION,
+                complete=False,
+                detector=conf["detector"],
+                seed=conf["seed"],
+                config=conf_json,
+                scenes=json.dumps(scene_dirs),
+                bodies=json.dumps([s.body for s in scenes]),
+                scene_stats="[]",
+                n_patches=0,
+                n_images=0,
+                n_edges=0,
+                track_offset=0,
+                build_seconds=0.0,
+            )
     work.mkdir(parents=True, exist_ok=True)
     with ExitStack() as stack:
         client = None
@@ -585,17 +723,20 @@ def format_stats(stats: dict) -> str:
     """Human-readable rejection table and counts."""
     r = stats["reasons"]
     n = max(1, sum(r.values()))
-    lines = [f"keypoints: {stats['detected']} detected, {stats['keypoints']} with the whole patch "
-             f"inside the image", "keypoint fate (A→B, summed over pairs):"]
+    lines = [
+        f"keypoints: {stats['detected']} detected, {stats['keypoints']} with the whole patch inside the image",
+        "keypoint fate (A→B, summed over pairs):",
+    ]
     for k in REASONS:
         lines.append(f"  {k:<20s} {r.get(k, 0):>10d}  {100 * r.get(k, 0) / n:5.1f} %")
-    lines += [f"pairs: {stats['pairs']} ({stats['pairs_skipped']} skipped: no valid correspondence)",
-              f"track conflicts (patches dropped): {stats['track_conflict_patches']}",
-              f"per-track scale mismatch (patches dropped): {stats['scale_mismatch_track']}",
-              f"tracks: {stats['tracks']}   patches: {stats['patches']}"]
+    lines += [
+        f"pairs: {stats['pairs']} ({stats['pairs_skipped']} skipped: no valid correspondence)",
+        f"track conflicts (patches dropped): {stats['track_conflict_patches']}",
+        f"per-track scale mismatch (patches dropped): {stats['scale_mismatch_track']}",
+        f"tracks: {stats['tracks']}   patches: {stats['patches']}",
+    ]
     if stats.get("residual_px_median") is not None:
-        lines.append(f"ground-truth residual of kept correspondences: median "
-                     f"{stats['residual_px_median']:.3f} px")
+        lines.append(f"ground-truth residual of kept correspondences: median {stats['residual_px_median']:.3f} px")
     if stats.get("seconds") is not None:
         lines.append(f"time: {stats['seconds']:.1f} s ({stats.get('patches_per_second')} patches/s)")
     return "\n".join(lines)

@@ -40,8 +40,17 @@ from scipy.spatial import cKDTree
 from ..features.detect import Keypoints
 from ..scenes.views import View, visible
 
-REASONS = ("no_depth", "outside_image", "outside_mask", "occluded", "not_found",
-           "not_bijective", "scale_mismatch", "orientation_mismatch", "kept")
+REASONS = (
+    "no_depth",
+    "outside_image",
+    "outside_mask",
+    "occluded",
+    "not_found",
+    "not_bijective",
+    "scale_mismatch",
+    "orientation_mismatch",
+    "kept",
+)
 
 
 @dataclass
@@ -82,8 +91,7 @@ def image_keypoints(kp: Keypoints, view: View) -> ImageKeypoints:
     return ImageKeypoints(kp, rng, X, valid, gsd)
 
 
-def predicted_angle(a: ImageKeypoints, va: View, vb: View, uv_ab: np.ndarray,
-                    step_px: float = 2.0) -> np.ndarray:
+def predicted_angle(a: ImageKeypoints, va: View, vb: View, uv_ab: np.ndarray, step_px: float = 2.0) -> np.ndarray:
     """Ground-truth orientation (radians, math convention) of A's keypoints seen in B.
 
     A point ``step_px`` along each keypoint's direction is back-projected through A's range
@@ -105,8 +113,9 @@ def predicted_angle(a: ImageKeypoints, va: View, vb: View, uv_ab: np.ndarray,
     return out
 
 
-def _nearest(tree: cKDTree, angles: np.ndarray, uv: np.ndarray, pred: np.ndarray, max_px: float,
-             k: int = 4, tie_px: float = 1e-3):
+def _nearest(
+    tree: cKDTree, angles: np.ndarray, uv: np.ndarray, pred: np.ndarray, max_px: float, k: int = 4, tie_px: float = 1e-3
+):
     """Nearest keypoint within ``max_px`` of each ``uv``; among keypoints at the same
     location (SIFT's extra orientations, within ``tie_px`` of the nearest) the one whose
     angle is closest to ``pred`` wins. Returns index (−1 = none)."""
@@ -167,9 +176,16 @@ class Correspondences:
     counts: dict
 
 
-def correspond_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, max_px: float = 3.0,
-               occlusion_tol: float = 0.01, scale_tol: float = 0.25,
-               angle_tol: float | None = None) -> Correspondences:
+def correspond_pair(
+    a: ImageKeypoints,
+    b: ImageKeypoints,
+    va: View,
+    vb: View,
+    max_px: float = 3.0,
+    occlusion_tol: float = 0.01,
+    scale_tol: float = 0.25,
+    angle_tol: float | None = None,
+) -> Correspondences:
     """Ground-truth correspondences A↔B (see module docstring for the tests and their order).
 
     ``angle_tol``: degrees, or None (default, as the paper) for no orientation check."""
@@ -200,8 +216,17 @@ def correspond_pair(a: ImageKeypoints, b: ImageKeypoints, va: View, vb: View, ma
             back[ok_b] = _nearest(cKDTree(a.kp.xy), a.kp.angle, uv_ba[ok_b], pred_ba[ok_b], max_px)
         mutual = back[ib_of[cand]] == cand
         reason[cand[~mutual]] = 5
-    keep = _scale_and_angle(reason, ib_of, lambda c: a.gsd[c] / b.gsd[ib_of[c]],  # expected eta_B / eta_A
-                            a.kp.scale, b.kp.scale, b.kp.angle, pred_ab, scale_tol, angle_tol)
+    keep = _scale_and_angle(
+        reason,
+        ib_of,
+        lambda c: a.gsd[c] / b.gsd[ib_of[c]],  # expected eta_B / eta_A
+        a.kp.scale,
+        b.kp.scale,
+        b.kp.angle,
+        pred_ab,
+        scale_tol,
+        angle_tol,
+    )
     for k, name in enumerate(REASONS):
         counts[name] = int(np.sum(reason == k))
     jb = ib_of[keep]

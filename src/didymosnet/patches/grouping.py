@@ -44,8 +44,7 @@ def union_find(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         parent = nxt
 
 
-def build_tracks(node_image: np.ndarray, a: np.ndarray, b: np.ndarray,
-                 node_xy: np.ndarray | None = None, same_px: float = 0.01):
+def build_tracks(node_image: np.ndarray, a: np.ndarray, b: np.ndarray, node_xy: np.ndarray | None = None, same_px: float = 0.01):
     """Tracks from correspondence edges between keypoint nodes.
 
     Args:
@@ -109,8 +108,9 @@ def build_tracks(node_image: np.ndarray, a: np.ndarray, b: np.ndarray,
     return nodes, tid.astype(np.int64), stats
 
 
-def scale_check_tracks(track: np.ndarray, scale: np.ndarray, gsd: np.ndarray, tol: float = 0.25,
-                       rng: np.random.Generator | None = None):
+def scale_check_tracks(
+    track: np.ndarray, scale: np.ndarray, gsd: np.ndarray, tol: float = 0.25, rng: np.random.Generator | None = None
+):
     """Reject patches whose scale disagrees with a random reference patch of their track.
 
     ``track`` (K,) ids, ``scale`` (K,) η, ``gsd`` (K,). Returns (keep mask (K,), reference

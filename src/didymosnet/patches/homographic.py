@@ -40,25 +40,25 @@ from .grouping import build_tracks, scale_check_tracks
 VERSION = 1
 
 default_conf = {
-    "detector": "sift",          # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
-    "n_features": 2000,          # keypoints per view
+    "detector": "sift",  # "sift" (16η patches) or "fast" (ORB pyramid, 31η patches)
+    "n_features": 2000,  # keypoints per view
     "contrast_threshold": 0.04,  # SIFT DoG contrast threshold
-    "views": 6,                  # views per source image: the image and views − 1 warps
-    "max_rotation": 180.0,       # degrees, uniform in ±max_rotation
-    "scale_range": [0.6, 1.6],   # log-uniform zoom of the warp
-    "max_shift": 0.1,            # fraction of the image side, uniform in ±
-    "perspective": 0.12,         # corner jitter, fraction of the image side, uniform in ±
-    "min_overlap": 0.3,          # warp kept only if this fraction of the view shows the image
-    "gain": [0.75, 1.3],         # photometric: multiplicative gain (uniform)
-    "gamma": [0.7, 1.4],         # photometric: gamma (log-uniform)
-    "blur_sigma": [0.0, 1.2],    # photometric: Gaussian blur σ, px (uniform; 0 = none)
-    "noise_sigma": [0.0, 4.0],   # photometric: additive Gaussian noise σ, DN of 255 (uniform)
-    "max_px": 3.0,               # correspondence tolerance, pixels
-    "scale_tol": 0.25,           # relative scale tolerance (Brown et al. 2010)
-    "angle_tol": None,           # degrees: orientation check (None = off)
+    "views": 6,  # views per source image: the image and views − 1 warps
+    "max_rotation": 180.0,  # degrees, uniform in ±max_rotation
+    "scale_range": [0.6, 1.6],  # log-uniform zoom of the warp
+    "max_shift": 0.1,  # fraction of the image side, uniform in ±
+    "perspective": 0.12,  # corner jitter, fraction of the image side, uniform in ±
+    "min_overlap": 0.3,  # warp kept only if this fraction of the view shows the image
+    "gain": [0.75, 1.3],  # photometric: multiplicative gain (uniform)
+    "gamma": [0.7, 1.4],  # photometric: gamma (log-uniform)
+    "blur_sigma": [0.0, 1.2],  # photometric: Gaussian blur σ, px (uniform; 0 = none)
+    "noise_sigma": [0.0, 4.0],  # photometric: additive Gaussian noise σ, DN of 255 (uniform)
+    "max_px": 3.0,  # correspondence tolerance, pixels
+    "scale_tol": 0.25,  # relative scale tolerance (Brown et al. 2010)
+    "angle_tol": None,  # degrees: orientation check (None = off)
     "patch_size": 32,
     "border": "replicate",
-    "max_side": 1024,            # larger images are downscaled first (area) to this longest side
+    "max_side": 1024,  # larger images are downscaled first (area) to this longest side
     "seed": 0,
 }
 
@@ -79,8 +79,7 @@ def resolve_conf(conf: dict | None = None, **overrides) -> dict:
         raise UserError(f"views must be an integer ≥ 2, got {out['views']!r}")
     for k in _RANGE_KEYS:
         v = out[k]
-        if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(np.isfinite(x) and x >= 0 for x in v)
-                and v[0] <= v[1]):
+        if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(np.isfinite(x) and x >= 0 for x in v) and v[0] <= v[1]):
             raise UserError(f"{k} must be [low, high] with 0 ≤ low ≤ high, got {v!r}")
         out[k] = [float(v[0]), float(v[1])]
     if out["scale_range"][0] <= 0 or out["gamma"][0] <= 0 or out["gain"][0] <= 0:
@@ -118,8 +117,7 @@ def random_homography(shape, rng: np.random.Generator, conf: dict, tries: int = 
         Hm = cv2.getPerspectiveTransform(corners.astype(np.float32), dst.astype(np.float32)).astype(np.float64)
         if overlap(Hm, shape) >= conf["min_overlap"]:
             return Hm
-    raise UserError(f"no homography with overlap ≥ {conf['min_overlap']} in {tries} tries; "
-                    "lower min_overlap or the warp ranges")
+    raise UserError(f"no homography with overlap ≥ {conf['min_overlap']} in {tries} tries; lower min_overlap or the warp ranges")
 
 
 def apply_h(Hm: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -138,7 +136,7 @@ def local_scale(Hm: np.ndarray, xy: np.ndarray) -> np.ndarray:
     w = xy @ Hm[2, :2] + Hm[2, 2]
     # det of the Jacobian of a homography: det(H) / w³
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.sqrt(np.abs(np.linalg.det(Hm) / w ** 3))
+        return np.sqrt(np.abs(np.linalg.det(Hm) / w**3))
 
 
 def overlap(Hm: np.ndarray, shape, step: int = 8) -> float:
@@ -160,10 +158,9 @@ def warp_view(img: np.ndarray, mask: np.ndarray, Hm: np.ndarray):
     s = float(np.nanmin(local_scale(Hm, np.r_[corners, [[(W - 1) / 2, (H - 1) / 2]]])))
     src = img
     if s < 0.95:
-        src = cv2.GaussianBlur(img, (0, 0), 0.5 * np.sqrt(1.0 / s ** 2 - 1.0))
+        src = cv2.GaussianBlur(img, (0, 0), 0.5 * np.sqrt(1.0 / s**2 - 1.0))
     view = cv2.warpPerspective(src, Hm, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-    valid = cv2.warpPerspective(mask.astype(np.uint8), Hm, (W, H), flags=cv2.INTER_NEAREST,
-                                borderMode=cv2.BORDER_CONSTANT) > 0
+    valid = cv2.warpPerspective(mask.astype(np.uint8), Hm, (W, H), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT) > 0
     valid = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # no keypoints on the seam
     return view, valid
 
@@ -232,8 +229,17 @@ def _match(kp_a, kp_b, Hab, valid_b, conf):
             pb = predicted_angle_h(Hba, kp_b.xy[ok], kp_b.angle[ok])
             back[ok] = _nearest(cKDTree(kp_a.xy), kp_a.angle, uvb[ok], pb, conf["max_px"])
         reason[cand[back[ib_of[cand]] != cand]] = 5
-    keep = _scale_and_angle(reason, ib_of, lambda c: local_scale(Hab, kp_a.xy[c]),  # expected eta_b / eta_a
-                            kp_a.scale, kp_b.scale, kp_b.angle, pred, conf["scale_tol"], conf["angle_tol"])
+    keep = _scale_and_angle(
+        reason,
+        ib_of,
+        lambda c: local_scale(Hab, kp_a.xy[c]),  # expected eta_b / eta_a
+        kp_a.scale,
+        kp_b.scale,
+        kp_b.angle,
+        pred,
+        conf["scale_tol"],
+        conf["angle_tol"],
+    )
     counts = np.array([np.sum(reason == k) for k in range(len(REASONS))], np.int64)
     res = np.linalg.norm(uv[keep] - kp_b.xy[ib_of[keep]], axis=1).astype(np.float32)
     return keep, ib_of[keep], res, counts
@@ -299,14 +305,27 @@ def source_patches(img: np.ndarray, mask: np.ndarray | None, conf: dict, rng: np
     row[nodes] = np.arange(len(nodes))
     ra, rb = row[ea], row[eb]
     ok = (ra >= 0) & (rb >= 0)
-    cat = (lambda f: np.concatenate([getattr(kps[v], f)[k_of[v_of == v]] for v in range(V)])
-           if len(nodes) else np.zeros((0, 2) if f == "xy" else 0, np.float32))
-    return {"patches": patches, "track": tid.astype(np.int64), "view": v_of.astype(np.int32),
-            "xy": cat("xy"), "scale": cat("scale"), "angle": cat("angle"),
-            "gsd": np.concatenate([gsd[v][k_of[v_of == v]] for v in range(V)]) if len(nodes) else np.zeros(0),
-            "a": ra[ok], "b": rb[ok], "residual": eres[ok], "counts": counts,
-            "keypoints": int(sizes.sum()), "conflict_patches": tstats["conflict_patches"],
-            "scale_rejected": int((~keep).sum())}
+    cat = lambda f: (
+        np.concatenate([getattr(kps[v], f)[k_of[v_of == v]] for v in range(V)])
+        if len(nodes)
+        else np.zeros((0, 2) if f == "xy" else 0, np.float32)
+    )
+    return {
+        "patches": patches,
+        "track": tid.astype(np.int64),
+        "view": v_of.astype(np.int32),
+        "xy": cat("xy"),
+        "scale": cat("scale"),
+        "angle": cat("angle"),
+        "gsd": np.concatenate([gsd[v][k_of[v_of == v]] for v in range(V)]) if len(nodes) else np.zeros(0),
+        "a": ra[ok],
+        "b": rb[ok],
+        "residual": eres[ok],
+        "counts": counts,
+        "keypoints": int(sizes.sum()),
+        "conflict_patches": tstats["conflict_patches"],
+        "scale_rejected": int((~keep).sum()),
+    }
 
 
 # --------------------------------------------------------------------------- sources and the build
@@ -341,7 +360,7 @@ def load_sources(inputs, frames: str | None = None, max_side: int = 1024) -> lis
 
 
 def parse_frames(spec: str | None) -> set[int] | None:
-    """"A-B" / "A,B,C" / "A-B,C" → set of frame indices; None → all."""
+    """ "A-B" / "A,B,C" / "A-B,C" → set of frame indices; None → all."""
     if spec is None or spec == "":
         return None
     out: set[int] = set()
@@ -373,9 +392,18 @@ def _source_worker(k):
 _G_SRC: dict = {}
 
 
-def make_homographic_patches(inputs, out, conf: dict | None = None, frames: str | None = None,
-                             mask: str | None = None, body: str = "real", overwrite: bool = False,
-                             workers: int = 2, progress: bool = True, log=print) -> dict:
+def make_homographic_patches(
+    inputs,
+    out,
+    conf: dict | None = None,
+    frames: str | None = None,
+    mask: str | None = None,
+    body: str = "real",
+    overwrite: bool = False,
+    workers: int = 2,
+    progress: bool = True,
+    log=print,
+) -> dict:
     """Build a patch file ``out`` from unposed real images (module docstring); returns the stats.
 
     ``mask``: None, "tag" (the TAGSAM arm of the OSIRIS-REx SamCam frames) or a mask image
@@ -394,7 +422,7 @@ def make_homographic_patches(inputs, out, conf: dict | None = None, frames: str 
     mask_fn = None
     if mask not in (None, "none"):
         load_mask(mask, sources[0][1].shape)  # fail early on a bad mask
-        mask_fn = (lambda shape: load_mask(mask, shape))
+        mask_fn = lambda shape: load_mask(mask, shape)
     _G_SRC.clear()
     _G_SRC.update(sources=sources, conf=conf, mask_fn=mask_fn)
     try:
@@ -412,38 +440,79 @@ def make_homographic_patches(inputs, out, conf: dict | None = None, frames: str 
             for k, (name, img) in enumerate(sources):
                 r = results[k]
                 V = conf["views"]
-                first_img = w.add_images(k, np.arange(V), np.repeat(np.eye(3)[None], V, 0), np.zeros((V, 3)),
-                                         [f"{Path(name).name}@v{v}" for v in range(V)])
-                first = w.add_patches(r["patches"], track=r["track"] + n_tracks, image_index=first_img + r["view"],
-                                      scene=np.full(len(r["track"]), k), image_id=r["view"], xy=r["xy"],
-                                      scale=r["scale"], angle=r["angle"], gsd=r["gsd"])
-                w.add_edges(a=r["a"] + first, b=r["b"] + first, residual=r["residual"],
-                            perspective=np.zeros(len(r["a"]), np.float32))
+                first_img = w.add_images(
+                    k,
+                    np.arange(V),
+                    np.repeat(np.eye(3)[None], V, 0),
+                    np.zeros((V, 3)),
+                    [f"{Path(name).name}@v{v}" for v in range(V)],
+                )
+                first = w.add_patches(
+                    r["patches"],
+                    track=r["track"] + n_tracks,
+                    image_index=first_img + r["view"],
+                    scene=np.full(len(r["track"]), k),
+                    image_id=r["view"],
+                    xy=r["xy"],
+                    scale=r["scale"],
+                    angle=r["angle"],
+                    gsd=r["gsd"],
+                )
+                w.add_edges(
+                    a=r["a"] + first, b=r["b"] + first, residual=r["residual"], perspective=np.zeros(len(r["a"]), np.float32)
+                )
                 nt = int(r["track"].max() + 1) if len(r["track"]) else 0
                 n_tracks += nt
                 counts += r["counts"]
-                per_source.append({"source": name, "keypoints": r["keypoints"], "tracks": nt,
-                                   "patches": int(len(r["track"])), "correspondences": int(len(r["a"]))})
+                per_source.append(
+                    {
+                        "source": name,
+                        "keypoints": r["keypoints"],
+                        "tracks": nt,
+                        "patches": int(len(r["track"])),
+                        "correspondences": int(len(r["a"])),
+                    }
+                )
             res = f["edges/residual"][:]
             seconds = time.monotonic() - t0
-            total = {"sources": len(sources), "views": conf["views"], "images": len(sources) * conf["views"],
-                     "detected": int(sum(s["keypoints"] for s in per_source)),
-                     "keypoints": int(sum(s["keypoints"] for s in per_source)),
-                     "pairs": len(sources) * conf["views"] * (conf["views"] - 1) // 2, "pairs_skipped": 0,
-                     "reasons": {n: int(c) for n, c in zip(REASONS, counts)},
-                     "track_conflict_patches": int(sum(results[k]["conflict_patches"] for k in results)),
-                     "track_duplicates": 0,
-                     "scale_mismatch_track": int(sum(results[k]["scale_rejected"] for k in results)),
-                     "tracks": n_tracks, "patches": w.n_patches, "correspondences": int(len(res)),
-                     "residual_px_median": float(np.median(res)) if len(res) else None,
-                     "seconds": round(seconds, 2),
-                     "patches_per_second": round(w.n_patches / seconds, 1) if seconds > 0 else None}
-            f.attrs.update(format=FORMAT, version=FORMAT_VERSION, builder_version=VERSION, source="homographic",
-                           complete=True, detector=conf["detector"], seed=conf["seed"],
-                           config=json.dumps(conf, sort_keys=True), scenes=json.dumps([n for n, _ in sources]),
-                           bodies=json.dumps([body] * len(sources)), scene_stats=json.dumps(per_source),
-                           n_patches=w.n_patches, n_images=w.n_images, n_edges=int(len(res)),
-                           track_offset=n_tracks, stats=json.dumps(total), build_seconds=seconds)
+            total = {
+                "sources": len(sources),
+                "views": conf["views"],
+                "images": len(sources) * conf["views"],
+                "detected": int(sum(s["keypoints"] for s in per_source)),
+                "keypoints": int(sum(s["keypoints"] for s in per_source)),
+                "pairs": len(sources) * conf["views"] * (conf["views"] - 1) // 2,
+                "pairs_skipped": 0,
+                "reasons": {n: int(c) for n, c in zip(REASONS, counts)},
+                "track_conflict_patches": int(sum(results[k]["conflict_patches"] for k in results)),
+                "track_duplicates": 0,
+                "scale_mismatch_track": int(sum(results[k]["scale_rejected"] for k in results)),
+                "tracks": n_tracks,
+                "patches": w.n_patches,
+                "correspondences": int(len(res)),
+                "residual_px_median": float(np.median(res)) if len(res) else None,
+                "seconds": round(seconds, 2),
+                "patches_per_second": round(w.n_patches / seconds, 1) if seconds > 0 else None,
+            }
+            f.attrs.update(
+                format=FORMAT,
+                version=FORMAT_VERSION,
+                builder_version=VERSION,
+                source="homographic",
+                complete=True,
+                detector=conf["detector"],
+                seed=conf["seed"],
+                config=json.dumps(conf, sort_keys=True),
+                scenes=json.dumps([n for n, _ in sources]),
+                bodies=json.dumps([body] * len(sources)),
+                scene_stats=json.dumps(per_source),
+                n_patches=w.n_patches,
+                n_images=w.n_images,
+                n_edges=int(len(res)),
+                track_offset=n_tracks,
+                stats=json.dumps(total),
+                build_seconds=seconds,
+            )
         os.replace(partial, out)
     except BaseException:
         partial.unlink(missing_ok=True)

@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def track_mosaic(ds, n_tracks: int = 8, per_track: int = 8, seed: int = 0, pad: int = 2,
-                 zoom: int = 2) -> np.ndarray:
+def track_mosaic(ds, n_tracks: int = 8, per_track: int = 8, seed: int = 0, pad: int = 2, zoom: int = 2) -> np.ndarray:
     """H×W uint8 mosaic of ``n_tracks`` random tracks (rows) × up to ``per_track`` patches.
 
     ``ds``: a :class:`~didymosnet.patches.storage.PatchDataset`. Tracks with the most
@@ -32,7 +31,7 @@ def track_mosaic(ds, n_tracks: int = 8, per_track: int = 8, seed: int = 0, pad: 
         patches = ds[rows]
         for c, p in enumerate(patches):
             y, x = pad + r * (s + pad), pad + c * (s + pad)
-            out[y:y + s, x:x + s] = p
+            out[y : y + s, x : x + s] = p
     if zoom > 1:
         out = np.repeat(np.repeat(out, zoom, 0), zoom, 1)
     return out

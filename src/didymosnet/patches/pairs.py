@@ -18,8 +18,9 @@ def perspective_matrix(rotations) -> np.ndarray:
     return np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)))
 
 
-def select_pairs(rotations, max_perspective: float = 60.0, min_perspective: float = 0.0,
-                 max_pairs: int | None = None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def select_pairs(
+    rotations, max_perspective: float = 60.0, min_perspective: float = 0.0, max_pairs: int | None = None, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Unordered image pairs (i < j) with ``min ≤ perspective change ≤ max`` degrees.
 
     ``rotations``: (M, 3, 3). ``max_pairs``: keep a random subset of that many (seeded).

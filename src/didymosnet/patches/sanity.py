@@ -1,6 +1,6 @@
 """Sanity numbers for a patch file: NCC of matching vs. random pairs, residuals, counts.
 
-    python -m didymosnet.patches.sanity bennu_sift.h5 [more.h5 ...]   # one JSON line each
+python -m didymosnet.patches.sanity bennu_sift.h5 [more.h5 ...]   # one JSON line each
 """
 
 from __future__ import annotations
@@ -40,16 +40,24 @@ def summary(path) -> dict:
         _, cnt = np.unique(ds.track, return_counts=True)
         res = ds.edges["residual"]
         st = ds.stats
-        return {"file": str(path), "bodies": json.loads(ds.attrs.get("bodies", "[]")),
-                "patches": len(ds), "tracks": int(len(cnt)), "mean_track_length": round(float(cnt.mean()), 2),
-                "images": int(len(ds.image_R)), "correspondences": int(len(res)),
-                "residual_px_median": round(float(np.median(res)), 3) if len(res) else None,
-                "residual_px_p90": round(float(np.percentile(res, 90)), 3) if len(res) else None,
-                "ncc_match_median": round(float(np.median(pos)), 3),
-                "ncc_random_median": round(float(np.median(neg)), 3),
-                "reasons": st.get("reasons"), "pairs": st.get("pairs"),
-                "pairs_skipped": st.get("pairs_skipped"), "build_seconds": st.get("seconds"),
-                "patches_per_second": st.get("patches_per_second")}
+        return {
+            "file": str(path),
+            "bodies": json.loads(ds.attrs.get("bodies", "[]")),
+            "patches": len(ds),
+            "tracks": int(len(cnt)),
+            "mean_track_length": round(float(cnt.mean()), 2),
+            "images": int(len(ds.image_R)),
+            "correspondences": int(len(res)),
+            "residual_px_median": round(float(np.median(res)), 3) if len(res) else None,
+            "residual_px_p90": round(float(np.percentile(res, 90)), 3) if len(res) else None,
+            "ncc_match_median": round(float(np.median(pos)), 3),
+            "ncc_random_median": round(float(np.median(neg)), 3),
+            "reasons": st.get("reasons"),
+            "pairs": st.get("pairs"),
+            "pairs_skipped": st.get("pairs_skipped"),
+            "build_seconds": st.get("seconds"),
+            "patches_per_second": st.get("patches_per_second"),
+        }
 
 
 def main(argv=None) -> int:

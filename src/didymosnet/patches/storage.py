@@ -38,19 +38,21 @@ FORMAT_VERSION = 1
 CHUNK = 512
 
 _PATCH_FIELDS = {
-    "track": (np.int64, ()), "image_index": (np.int32, ()), "scene": (np.int16, ()),
-    "image_id": (np.int32, ()), "xy": (np.float32, (2,)), "scale": (np.float32, ()),
-    "angle": (np.float32, ()), "gsd": (np.float32, ()),
+    "track": (np.int64, ()),
+    "image_index": (np.int32, ()),
+    "scene": (np.int16, ()),
+    "image_id": (np.int32, ()),
+    "xy": (np.float32, (2,)),
+    "scale": (np.float32, ()),
+    "angle": (np.float32, ()),
+    "gsd": (np.float32, ()),
 }
-_IMAGE_FIELDS = {"scene": (np.int16, ()), "image_id": (np.int32, ()), "R": (np.float64, (3, 3)),
-                 "center": (np.float64, (3,))}
-_EDGE_FIELDS = {"a": (np.int64, ()), "b": (np.int64, ()), "residual": (np.float32, ()),
-                "perspective": (np.float32, ())}
+_IMAGE_FIELDS = {"scene": (np.int16, ()), "image_id": (np.int32, ()), "R": (np.float64, (3, 3)), "center": (np.float64, (3,))}
+_EDGE_FIELDS = {"a": (np.int64, ()), "b": (np.int64, ()), "residual": (np.float32, ()), "perspective": (np.float32, ())}
 
 
 def _create(group, name, dtype, shape, chunk=CHUNK):
-    return group.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
-                                chunks=(chunk, *shape))
+    return group.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=(chunk, *shape))
 
 
 def _append(ds, arr):
@@ -75,8 +77,7 @@ class PatchWriter:
             g = f.create_group("images")
             for k, (dt, sh) in _IMAGE_FIELDS.items():
                 _create(g, k, dt, sh, 256)
-            g.create_dataset("name", shape=(0,), maxshape=(None,), dtype=h5py.string_dtype(),
-                             chunks=(256,))
+            g.create_dataset("name", shape=(0,), maxshape=(None,), dtype=h5py.string_dtype(), chunks=(256,))
             e = f.create_group("edges")
             for k, (dt, sh) in _EDGE_FIELDS.items():
                 _create(e, k, dt, sh, 4096)
@@ -169,8 +170,9 @@ class PatchDataset:
             if self.attrs.get("format") != FORMAT:
                 raise UserError(f"{self.path} is not a didymosnet patch file")
             if not bool(self.attrs.get("complete", False)) and not allow_incomplete:
-                raise UserError(f"{self.path} is incomplete (interrupted build); finish it with "
-                                f"`didymosnet make-patches ... --resume`")
+                raise UserError(
+                    f"{self.path} is incomplete (interrupted build); finish it with `didymosnet make-patches ... --resume`"
+                )
             self._read(f, in_memory)
         except UserError:
             f.close()
@@ -199,8 +201,12 @@ class PatchDataset:
         self.image_scene = f["images/scene"][:]
         self.image_ids = f["images/image_id"][:]
         m = len(self.image_R)
-        if self.image_R.shape != (m, 3, 3) or self.image_R.dtype.kind != "f" or len(self.image_scene) != m \
-                or len(self.image_ids) != m:
+        if (
+            self.image_R.shape != (m, 3, 3)
+            or self.image_R.dtype.kind != "f"
+            or len(self.image_scene) != m
+            or len(self.image_ids) != m
+        ):
             raise UserError(f"{self.path}: the image table is inconsistent")
         if n and (self.image_index.min() < 0 or self.image_index.max() >= m):
             raise UserError(f"{self.path}: image_index out of range (0..{m - 1})")
@@ -334,9 +340,16 @@ class PairSampler:
     ``np.random.default_rng([seed, e])``.
     """
 
-    def __init__(self, dataset: PatchDataset, batch_pairs: int = 512, max_perspective: float = 60.0,
-                 seed: int = 0, drop_last: bool = True, source: np.ndarray | None = None,
-                 weights: list[float] | None = None):
+    def __init__(
+        self,
+        dataset: PatchDataset,
+        batch_pairs: int = 512,
+        max_perspective: float = 60.0,
+        seed: int = 0,
+        drop_last: bool = True,
+        source: np.ndarray | None = None,
+        weights: list[float] | None = None,
+    ):
         self.ds = dataset
         self.batch_pairs = int(batch_pairs)
         self.seed = int(seed)
@@ -346,8 +359,10 @@ class PairSampler:
         self._a, self._b = a, b
         self.tracks, self._start, self._count = np.unique(tid, return_index=True, return_counts=True)
         if len(self.tracks) < self.batch_pairs and drop_last:
-            raise UserError(f"{dataset.path}: only {len(self.tracks)} tracks have a pair within "
-                            f"{max_perspective}°, fewer than batch_pairs={self.batch_pairs}")
+            raise UserError(
+                f"{dataset.path}: only {len(self.tracks)} tracks have a pair within "
+                f"{max_perspective}°, fewer than batch_pairs={self.batch_pairs}"
+            )
         self.per_source = None
         if weights is not None:
             self._init_mix(np.asarray(source), [float(w) for w in weights])
@@ -365,8 +380,10 @@ class PairSampler:
         self.per_source = [(int(n[k]), np.flatnonzero(track_src == k)) for k in range(len(w))]
         for k, (nk, idx) in enumerate(self.per_source):
             if nk > len(idx):
-                raise UserError(f"source {k} of the training data has {len(idx)} tracks with a pair, fewer than "
-                                f"its {nk} pairs per batch (weight {weights[k]}); lower its weight or the batch size")
+                raise UserError(
+                    f"source {k} of the training data has {len(idx)} tracks with a pair, fewer than "
+                    f"its {nk} pairs per batch (weight {weights[k]}); lower its weight or the batch size"
+                )
 
     @property
     def n_pairs(self) -> int:
@@ -389,7 +406,7 @@ class PairSampler:
         a, b = np.where(swap, b, a), np.where(swap, a, b)
         P = self.batch_pairs
         for i in range(len(self)):
-            yield a[i * P:(i + 1) * P], b[i * P:(i + 1) * P]
+            yield a[i * P : (i + 1) * P], b[i * P : (i + 1) * P]
 
     def _mixed_batches(self, rng):
         """Batches of a weighted mix: each source walks its own permutation of its tracks (a fresh
@@ -404,7 +421,7 @@ class PairSampler:
                 perm, pos = streams[k]
                 if pos + nk > len(perm):
                     perm, pos = rng.permutation(idx), 0
-                parts.append(perm[pos:pos + nk])
+                parts.append(perm[pos : pos + nk])
                 streams[k] = [perm, pos + nk]
             t = np.concatenate(parts)
             pick = self._start[t] + (rng.random(len(t)) * self._count[t]).astype(np.int64)

@@ -64,9 +64,16 @@ def render_sphere_view(cam, R, t, sun, seed: int = 0, ambient: float = 0.15):
     return image, rng.astype(np.float32).reshape(H, W), hit.reshape(H, W)
 
 
-def write_sphere_scene(out, n_images: int = 6, size: int = 192, seed: int = 0,
-                       spread_deg: float = 25.0, distance=(3.2, 4.2), with_depth: bool = True,
-                       roll_deg: float = 20.0) -> Path:
+def write_sphere_scene(
+    out,
+    n_images: int = 6,
+    size: int = 192,
+    seed: int = 0,
+    spread_deg: float = 25.0,
+    distance=(3.2, 4.2),
+    with_depth: bool = True,
+    roll_deg: float = 20.0,
+) -> Path:
     """Write a sphere scene folder with ``n_images`` views of ``size``² pixels.
 
     Cameras look at the centre from directions within ``spread_deg`` of +x, at distances
@@ -91,7 +98,16 @@ def write_sphere_scene(out, n_images: int = 6, size: int = 192, seed: int = 0,
         C = dirn * rng.uniform(*distance)
         R, t = _look_at(C, np.radians(rng.uniform(-roll_deg, roll_deg)))
         image, depth, mask = render_sphere_view(cam, R, t, sun, seed)
-        w.add_image(i + 1, f"{i:06d}.png", cam, R, t, image=image,
-                    depth=depth if with_depth else None, mask=mask if with_depth else None, sun=sun)
+        w.add_image(
+            i + 1,
+            f"{i:06d}.png",
+            cam,
+            R,
+            t,
+            image=image,
+            depth=depth if with_depth else None,
+            mask=mask if with_depth else None,
+            sun=sun,
+        )
     w.close(ext=".txt")  # text model: small, and readable when debugging
     return Path(out)

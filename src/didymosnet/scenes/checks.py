@@ -48,9 +48,16 @@ def scene_consistency(scene, rel_tol: float = 0.005, stride: int = 1) -> dict:
         occ += o
         pairs += n > 0
     nan = float("nan")
-    return dict(pairs_with_overlap=pairs, points=tested, within=ok, occluded=occ,
-                fraction=ok / tested if tested else nan, occluded_fraction=occ / tested if tested else nan,
-                fraction_unoccluded=ok / (tested - occ) if tested > occ else nan, rel_tol=rel_tol)
+    return dict(
+        pairs_with_overlap=pairs,
+        points=tested,
+        within=ok,
+        occluded=occ,
+        fraction=ok / tested if tested else nan,
+        occluded_fraction=occ / tested if tested else nan,
+        fraction_unoccluded=ok / (tested - occ) if tested > occ else nan,
+        rel_tol=rel_tol,
+    )
 
 
 def landmark_reprojection(scene) -> dict:
@@ -60,8 +67,9 @@ def landmark_reprojection(scene) -> dict:
     for k, pid in enumerate(ids):
         for iid, x, y in obs[int(pid)]:
             R, t = scene.pose(iid)
-            uv = geometry.project(scene.camera(iid), R, t, xyz[k:k + 1])[0][0]
+            uv = geometry.project(scene.camera(iid), R, t, xyz[k : k + 1])[0][0]
             errs.append(np.hypot(uv[0] - x, uv[1] - y))
     e = np.array(errs)
-    return dict(observations=len(e), max_px=float(e.max()) if len(e) else 0.0,
-                mean_px=float(e.mean()) if len(e) else 0.0, points=len(ids))
+    return dict(
+        observations=len(e), max_px=float(e.max()) if len(e) else 0.0, mean_px=float(e.mean()) if len(e) else 0.0, points=len(ids)
+    )

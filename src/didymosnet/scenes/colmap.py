@@ -68,11 +68,13 @@ class ColmapModel:
 def qvec_to_rotmat(q) -> np.ndarray:
     """(4,) Hamilton quaternion (w, x, y, z) -> (3, 3) rotation matrix (normalises q)."""
     w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def rotmat_to_qvec(R) -> np.ndarray:
@@ -129,7 +131,7 @@ class _Reader:
         if end < 0:
             raise UserError(f"{self.path}: truncated COLMAP file (unterminated image name)")
         try:
-            s = self.buf[self.pos:end].decode("utf-8")
+            s = self.buf[self.pos : end].decode("utf-8")
         except UnicodeDecodeError:
             raise UserError(f"{self.path}: an image name at byte {self.pos} is not UTF-8") from None
         self.pos = end + 1
@@ -169,8 +171,15 @@ def read_images_bin(path: Path) -> dict[int, ColmapImage]:
         name = r.cstring()
         (n2d,) = r.read("Q")
         rec = r.array([("x", "<f8"), ("y", "<f8"), ("id", "<i8")], n2d)
-        out[iid] = ColmapImage(iid, np.array([qw, qx, qy, qz]), np.array([tx, ty, tz]), cid, name,
-                               np.stack([rec["x"], rec["y"]], 1).astype(np.float64), rec["id"].astype(np.int64))
+        out[iid] = ColmapImage(
+            iid,
+            np.array([qw, qx, qy, qz]),
+            np.array([tx, ty, tz]),
+            cid,
+            name,
+            np.stack([rec["x"], rec["y"]], 1).astype(np.float64),
+            rec["id"].astype(np.int64),
+        )
     r.done()
     return out
 
@@ -181,8 +190,14 @@ def read_points3D_bin(path: Path) -> dict[int, ColmapPoint3D]:
     for _ in range(r.read("Q")[0]):
         pid, x, y, z, cr, cg, cb, err, ntr = r.read("Q3d3BdQ")
         tr = r.array([("img", "<u4"), ("idx", "<u4")], ntr)
-        out[pid] = ColmapPoint3D(pid, np.array([x, y, z]), np.array([cr, cg, cb], np.uint8), err,
-                                 tr["img"].astype(np.int64), tr["idx"].astype(np.int64))
+        out[pid] = ColmapPoint3D(
+            pid,
+            np.array([x, y, z]),
+            np.array([cr, cg, cb], np.uint8),
+            err,
+            tr["img"].astype(np.int64),
+            tr["idx"].astype(np.int64),
+        )
     r.done()
     return out
 
@@ -252,8 +267,14 @@ def read_points3D_txt(path: Path) -> dict[int, ColmapPoint3D]:
             tr = np.array([int(v) for v in f[8:]], np.int64)
             if len(tr) % 2:
                 raise ValueError("odd track length")
-            out[pid] = ColmapPoint3D(pid, np.array([float(v) for v in f[1:4]]), np.array(
-                [int(v) for v in f[4:7]], np.uint8), float(f[7]), tr[0::2], tr[1::2])
+            out[pid] = ColmapPoint3D(
+                pid,
+                np.array([float(v) for v in f[1:4]]),
+                np.array([int(v) for v in f[4:7]], np.uint8),
+                float(f[7]),
+                tr[0::2],
+                tr[1::2],
+            )
         except (IndexError, ValueError) as e:
             raise UserError(f"{path}:{ln}: bad point line ({e})") from None
     return out
@@ -267,19 +288,24 @@ def read_model(path) -> ColmapModel:
         raise UserError(f"{path}: no COLMAP model (cameras.bin, images.bin, points3D.bin or .txt)")
     d, ext = found
     if ext == ".bin":
-        cams, imgs, pts = read_cameras_bin(d / "cameras.bin"), read_images_bin(d / "images.bin"), \
-            read_points3D_bin(d / "points3D.bin")
+        cams, imgs, pts = (
+            read_cameras_bin(d / "cameras.bin"),
+            read_images_bin(d / "images.bin"),
+            read_points3D_bin(d / "points3D.bin"),
+        )
     else:
-        cams, imgs, pts = read_cameras_txt(d / "cameras.txt"), read_images_txt(d / "images.txt"), \
-            read_points3D_txt(d / "points3D.txt")
+        cams, imgs, pts = (
+            read_cameras_txt(d / "cameras.txt"),
+            read_images_txt(d / "images.txt"),
+            read_points3D_txt(d / "points3D.txt"),
+        )
     for im in imgs.values():
         if im.camera_id not in cams:
             raise UserError(f"{d / ('images' + ext)}: image {im.id} refers to missing camera {im.camera_id}")
     for p in pts.values():
         for iid, idx in zip(p.image_ids, p.point2D_idxs):
             if iid not in imgs or idx >= len(imgs[iid].xys):
-                raise UserError(f"{d / ('points3D' + ext)}: point {p.id} observes missing image/point2D "
-                                f"({iid}, {idx})")
+                raise UserError(f"{d / ('points3D' + ext)}: point {p.id} observes missing image/point2D ({iid}, {idx})")
     return ColmapModel(cams, imgs, pts)
 
 
@@ -337,8 +363,7 @@ def _txt_cameras(cams) -> bytes:
 
 
 def _txt_images(imgs) -> bytes:
-    lines = ["# Image list: IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
-             "#   POINTS2D[] as (X, Y, POINT3D_ID)"]
+    lines = ["# Image list: IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME", "#   POINTS2D[] as (X, Y, POINT3D_ID)"]
     for im in sorted(imgs.values(), key=lambda i: i.id):
         lines.append(f"{im.id} " + " ".join(repr(float(v)) for v in (*im.qvec, *im.tvec)) + f" {im.camera_id} {im.name}")
         lines.append(" ".join(f"{x!r} {y!r} {int(i)}" for (x, y), i in zip(np.asarray(im.xys).tolist(), im.point3D_ids)))
@@ -349,8 +374,13 @@ def _txt_points(pts) -> bytes:
     lines = ["# 3D point list: POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)"]
     for p in sorted(pts.values(), key=lambda p: p.id):
         tr = " ".join(f"{int(a)} {int(b)}" for a, b in zip(p.image_ids, p.point2D_idxs))
-        lines.append(f"{p.id} " + " ".join(repr(float(v)) for v in p.xyz) + " "
-                     + " ".join(str(int(v)) for v in p.rgb) + f" {float(p.error)!r} {tr}")
+        lines.append(
+            f"{p.id} "
+            + " ".join(repr(float(v)) for v in p.xyz)
+            + " "
+            + " ".join(str(int(v)) for v in p.rgb)
+            + f" {float(p.error)!r} {tr}"
+        )
     return ("\n".join(lines) + "\n").encode()
 
 

@@ -31,8 +31,7 @@ def _depth_rgb(depth: np.ndarray) -> np.ndarray:
     return rgb
 
 
-def contact_sheet(scenes, out, n_per_scene: int = 4, thumb: int = 256, depth: bool = True,
-                  palette: bool = False) -> Path:
+def contact_sheet(scenes, out, n_per_scene: int = 4, thumb: int = 256, depth: bool = True, palette: bool = False) -> Path:
     """Write a PNG with up to ``n_per_scene`` images of each scene (paths or Scene objects) and, below
     each, its range map (viridis, near = dark). Returns the output path."""
     scenes = [scenes] if isinstance(scenes, (str, Path, Scene)) else scenes

@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pixel_rays", "backproject", "project", "sample_depth", "relative_rotation_deg",
-           "camera_center", "pixel_grid"]
+__all__ = ["pixel_rays", "backproject", "project", "sample_depth", "relative_rotation_deg", "camera_center", "pixel_grid"]
 
 
 def _cam(cam):
@@ -85,8 +84,7 @@ def sample_depth(depth, uv) -> np.ndarray:
     u1, v1 = np.minimum(u0 + 1, W - 1), np.minimum(v0 + 1, H - 1)
     a, b = u - u0, v - v0
     d = depth.astype(np.float64)
-    out[ok] = ((1 - a) * (1 - b) * d[v0, u0] + a * (1 - b) * d[v0, u1]
-               + (1 - a) * b * d[v1, u0] + a * b * d[v1, u1])
+    out[ok] = (1 - a) * (1 - b) * d[v0, u0] + a * (1 - b) * d[v0, u1] + (1 - a) * b * d[v1, u0] + a * b * d[v1, u1]
     return out
 
 

@@ -26,9 +26,18 @@ def lunar_lambert(mu0, mu, phase_rad, albedo):
     return albedo * (ll + (1.0 - L) * mu0)
 
 
-def expose(radiance, rng, bits: int = 8, full_well: float = 20000.0, read_noise: float = 20.0,
-           psf_sigma: float = 0.6, target: float = 0.8, percentile: float = 99.5, exposure_jitter=(0.8, 1.1),
-           valid=None):
+def expose(
+    radiance,
+    rng,
+    bits: int = 8,
+    full_well: float = 20000.0,
+    read_noise: float = 20.0,
+    psf_sigma: float = 0.6,
+    target: float = 0.8,
+    percentile: float = 99.5,
+    exposure_jitter=(0.8, 1.1),
+    valid=None,
+):
     """Turn an H x W radiance (I/F) image into DN (uint8 or uint16) with noise.
 
     Exposure maps the ``percentile`` of the radiance over ``valid`` pixels to ``target`` x full well,
@@ -43,6 +52,6 @@ def expose(radiance, rng, bits: int = 8, full_well: float = 20000.0, read_noise:
     gain = target * full_well / max(level, 1e-6) * rng.uniform(*exposure_jitter)
     electrons = rng.poisson(np.clip(rad * gain, 0, 10 * full_well)).astype(np.float64)
     electrons += rng.normal(0.0, read_noise, electrons.shape)
-    dmax = 2 ** bits - 1
+    dmax = 2**bits - 1
     dn = np.clip(np.rint(electrons / full_well * dmax), 0, dmax)
     return dn.astype(np.uint8 if bits == 8 else np.uint16), gain

@@ -127,8 +127,9 @@ class Renderer:
                 blocked = self.isect.intersects_any(origin, np.broadcast_to(S, origin.shape))
                 if self.detail is not None:
                     free = sel[~blocked]
-                    blocked_h = horizon_shadow(self.detail, X[free], n_f[free], hh[free], S, conf.horizon_steps,
-                                               foot=np.median(s) / cam.fx)
+                    blocked_h = horizon_shadow(
+                        self.detail, X[free], n_f[free], hh[free], S, conf.horizon_steps, foot=np.median(s) / cam.fx
+                    )
                     lit[free[blocked_h]] = False
                 lit[sel[blocked]] = False
             lit_full[r["idx"][ok]] = lit
@@ -143,8 +144,9 @@ class Renderer:
         info = dict(visible_fraction=float(np.isfinite(depth).mean()), lit_fraction=float(mask.mean()))
         image = None
         if with_image:
-            image, gain = expose(rad_full.reshape(H, W), rng, conf.bits, conf.full_well, conf.read_noise,
-                                 conf.psf_sigma, valid=mask)
+            image, gain = expose(
+                rad_full.reshape(H, W), rng, conf.bits, conf.full_well, conf.read_noise, conf.psf_sigma, valid=mask
+            )
             info["gain_e_per_IF"] = float(f"{gain:.9g}")  # metadata: no last-bit float noise in scene.json
         return image, depth, mask, info
 
@@ -187,11 +189,12 @@ def _resume_state(root: Path, signature: dict, names, resume: bool, with_image: 
     done = {}
     if resume and sig_file.is_file():
         if json.loads(sig_file.read_text()) != json.loads(json.dumps(signature, sort_keys=True, default=str)):
-            raise UserError(f"{root}: the interrupted render was started with other options; "
-                            "rerun it with the same ones, or without --resume")
+            raise UserError(
+                f"{root}: the interrupted render was started with other options; rerun it with the same ones, or without --resume"
+            )
         for n in names:
             f = work / f"{Path(n).stem}.json"
-            files = image_files(root, n)[0 if with_image else 1:]
+            files = image_files(root, n)[0 if with_image else 1 :]
             if f.is_file() and all(p.is_file() for p in files):
                 done[n] = json.loads(f.read_text())
     else:
@@ -262,8 +265,9 @@ def _run_pool(shape, detail, tasks, workers, desc, progress, cluster=None, shape
     n_cv = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(shape, _detail_kw(detail), 1)) as ex:
+        with ProcessPoolExecutor(
+            workers, mp_context=ctx, initializer=_init_worker, initargs=(shape, _detail_kw(detail), 1)
+        ) as ex:
             futs = [ex.submit(_render_task, *task) for task in tasks]
             for f in tqdm(as_completed(futs), total=len(futs), desc=desc, disable=not progress, unit="img"):
                 n, info = f.result()
@@ -277,9 +281,19 @@ def default_workers() -> int:
     return max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()))
 
 
-def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | None = None,
-                 workers: int | None = None, overwrite: bool = False, progress: bool = True,
-                 detail_overrides: dict | None = None, cluster=None, resume: bool = False) -> Path:
+def render_scene(
+    body,
+    out,
+    n_images: int,
+    seed: int = 0,
+    conf: RenderConf | None = None,
+    workers: int | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+    detail_overrides: dict | None = None,
+    cluster=None,
+    resume: bool = False,
+) -> Path:
     """Render a complete synthetic scene of ``body`` (bundled name or mesh path) into ``out``.
 
     Same arguments -> byte-identical files, with any ``workers`` or ``cluster`` (a
@@ -300,16 +314,17 @@ def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | Non
     if conf.bits not in (8, 16):
         raise UserError(f"--bits must be 8 or 16, got {conf.bits}")
     shape = load_shape(body)
-    detail = SurfaceDetail.for_body(shape.name, shape.radius, seed=seed, **(detail_overrides or {})) \
-        if conf.detail else None
+    detail = SurfaceDetail.for_body(shape.name, shape.radius, seed=seed, **(detail_overrides or {})) if conf.detail else None
     rng = np.random.default_rng([seed, 1])
     views = sample_views(
-        shape, n_images, rng, conf.fov_deg, conf.cone_deg, conf.gsd_spread,
-        (conf.phase_min_deg, conf.phase_max_deg))
+        shape, n_images, rng, conf.fov_deg, conf.cone_deg, conf.gsd_spread, (conf.phase_min_deg, conf.phase_max_deg)
+    )
     cam = make_camera(conf.size, conf.fov_deg)
-    meta = dict(seed=int(seed), renderer=dict(asdict(conf), detail_params=_detail_kw(detail),
-                                              mesh=str(body), facet_size=shape.facet_size),
-                photometry="lunar-Lambert (McEwen 1991), L(phase)=exp(-phase/60deg)")
+    meta = dict(
+        seed=int(seed),
+        renderer=dict(asdict(conf), detail_params=_detail_kw(detail), mesh=str(body), facet_size=shape.facet_size),
+        photometry="lunar-Lambert (McEwen 1991), L(phase)=exp(-phase/60deg)",
+    )
     out = Path(out)
     if (out / "cameras.bin").exists() or (out / "cameras.txt").exists():
         if not overwrite:
@@ -321,22 +336,26 @@ def render_scene(body, out, n_images: int, seed: int = 0, conf: RenderConf | Non
         with atomic_dir(out, overwrite=True) as tmp:
             _render(shape, detail, views, cam, meta, tmp, n_images, seed, conf, workers, progress, cluster, body)
         return out
-    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster, body,
-                   resume)
+    return _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster, body, resume)
 
 
-def _render(shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster=None,
-            shape_spec=None, resume=False) -> Path:
+def _render(
+    shape, detail, views, cam, meta, out, n_images, seed, conf, workers, progress, cluster=None, shape_spec=None, resume=False
+) -> Path:
     import shutil
 
     writer = SceneWriter(out, body=shape.name, unit=shape.unit, meta=meta, overwrite=True)
     names = [f"{i:06d}.png" for i in range(n_images)]
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
     infos = _resume_state(writer.root, {"meta": meta, "n_images": n_images}, names, resume, True)
-    tasks = [(str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
-             for i, v in enumerate(views) if names[i] not in infos]
-    infos.update(_run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress,
-                           cluster, shape_spec))
+    tasks = [
+        (str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
+        for i, v in enumerate(views)
+        if names[i] not in infos
+    ]
+    infos.update(
+        _run_pool(shape, detail, tasks, workers or default_workers(), f"render {shape.name}", progress, cluster, shape_spec)
+    )
     for i, v in enumerate(views):
         writer.add_image(i, names[i], cam, v.R, v.t, sun=v.sun, info=dict(v.info, **infos[names[i]]))
     pv = []
@@ -355,8 +374,9 @@ def _read_mask(path):
     return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127
 
 
-def render_depth_only(scene_dir, mesh, workers: int | None = None, progress: bool = True,
-                      shadows: bool = True, cluster=None, resume: bool = False) -> Path:
+def render_depth_only(
+    scene_dir, mesh, workers: int | None = None, progress: bool = True, shadows: bool = True, cluster=None, resume: bool = False
+) -> Path:
     """Render range maps and masks for an existing posed scene with ``mesh`` (no relief), leaving its
     images and COLMAP model untouched. Masks are lit-and-visible where scene.json has Sun vectors,
     visible otherwise."""

@@ -51,8 +51,9 @@ class Camera:
         return cls(c.width, c.height, float(p[0]), float(p[1]), float(p[2]), float(p[3]))
 
     def to_colmap(self, camera_id: int) -> colmap.ColmapCamera:
-        return colmap.ColmapCamera(camera_id, "PINHOLE", int(self.width), int(self.height),
-                                   np.array([self.fx, self.fy, self.cx, self.cy], np.float64))
+        return colmap.ColmapCamera(
+            camera_id, "PINHOLE", int(self.width), int(self.height), np.array([self.fx, self.fy, self.cx, self.cy], np.float64)
+        )
 
 
 def read_gray_image(path: Path) -> np.ndarray:
@@ -96,8 +97,7 @@ def load_depth_file(p, shape=None) -> np.ndarray:
     try:
         d = np.load(p, allow_pickle=False)
     except Exception as e:  # noqa: BLE001 - numpy's header parser raises ValueError, SyntaxError, TokenError, …
-        raise UserError(f"{p}: cannot read depth map ({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})") \
-            from None
+        raise UserError(f"{p}: cannot read depth map ({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})") from None
     if not isinstance(d, np.ndarray):
         raise UserError(f"{p}: not a single depth array")
     return validate_depth(d, p, shape)
@@ -115,8 +115,12 @@ def check_meta(meta, path) -> dict:
         raise UserError(f"{path}: 'sun' must map image names to 3-vectors")
     for name, v in sun.items():
         a = np.asarray(v, dtype=object)
-        if a.shape != (3,) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a) \
-                or not np.isfinite(np.asarray(v, np.float64)).all() or not np.linalg.norm(np.asarray(v, float)) > 0:
+        if (
+            a.shape != (3,)
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a)
+            or not np.isfinite(np.asarray(v, np.float64)).all()
+            or not np.linalg.norm(np.asarray(v, float)) > 0
+        ):
             raise UserError(f"{path}: sun direction of {name!r} is not a non-zero finite 3-vector")
     return meta
 
@@ -139,8 +143,7 @@ class Scene:
         self.image_ids = sorted(model.images)
         self.names = {i: model.images[i].name for i in self.image_ids}
         self._cams = {cid: Camera.from_colmap(c) for cid, c in model.cameras.items()}
-        self._poses = {i: (colmap.qvec_to_rotmat(im.qvec), np.asarray(im.tvec, np.float64))
-                       for i, im in model.images.items()}
+        self._poses = {i: (colmap.qvec_to_rotmat(im.qvec), np.asarray(im.tvec, np.float64)) for i, im in model.images.items()}
 
     def __repr__(self):
         return f"Scene({str(self.root)!r}, body={self.body!r}, {len(self.image_ids)} images)"
@@ -196,8 +199,9 @@ class Scene:
         img = read_gray_image(self.image_path(image_id))
         cam = self.camera(image_id)
         if img.shape != (cam.height, cam.width):
-            raise UserError(f"{self.image_path(image_id)}: image is {img.shape[1]}x{img.shape[0]}, "
-                            f"camera says {cam.width}x{cam.height}")
+            raise UserError(
+                f"{self.image_path(image_id)}: image is {img.shape[1]}x{img.shape[0]}, camera says {cam.width}x{cam.height}"
+            )
         return img
 
     @property
@@ -208,8 +212,10 @@ class Scene:
         """float32 H x W range along each pixel's ray (scene units); NaN where the ray misses."""
         p = self.depth_path(image_id)
         if not p.is_file():
-            raise UserError(f"scene {self.root} has no depth maps: render them with "
-                            f"`didymosnet render --scene {self.root} --mesh FILE --depth-only`")
+            raise UserError(
+                f"scene {self.root} has no depth maps: render them with "
+                f"`didymosnet render --scene {self.root} --mesh FILE --depth-only`"
+            )
         cam = self.camera(image_id)
         return load_depth_file(p, (cam.height, cam.width))
 

@@ -66,16 +66,20 @@ def _u16(h, k):
 @njit(inline="always")
 def _rot(R, k, x, y, z, s):
     """(R[k] @ (x, y, z)) * s, indexing R (K, 3, 3) without creating views (no refcounting)."""
-    return ((R[k, 0, 0] * x + R[k, 0, 1] * y + R[k, 0, 2] * z) * s,
-            (R[k, 1, 0] * x + R[k, 1, 1] * y + R[k, 1, 2] * z) * s,
-            (R[k, 2, 0] * x + R[k, 2, 1] * y + R[k, 2, 2] * z) * s)
+    return (
+        (R[k, 0, 0] * x + R[k, 0, 1] * y + R[k, 0, 2] * z) * s,
+        (R[k, 1, 0] * x + R[k, 1, 1] * y + R[k, 1, 2] * z) * s,
+        (R[k, 2, 0] * x + R[k, 2, 1] * y + R[k, 2, 2] * z) * s,
+    )
 
 
 @njit(inline="always")
 def _rot_t(R, k, x, y, z, s):
-    return ((R[k, 0, 0] * x + R[k, 1, 0] * y + R[k, 2, 0] * z) * s,
-            (R[k, 0, 1] * x + R[k, 1, 1] * y + R[k, 2, 1] * z) * s,
-            (R[k, 0, 2] * x + R[k, 1, 2] * y + R[k, 2, 2] * z) * s)
+    return (
+        (R[k, 0, 0] * x + R[k, 1, 0] * y + R[k, 2, 0] * z) * s,
+        (R[k, 0, 1] * x + R[k, 1, 1] * y + R[k, 2, 1] * z) * s,
+        (R[k, 0, 2] * x + R[k, 1, 2] * y + R[k, 2, 2] * z) * s,
+    )
 
 
 @njit(inline="always")
@@ -135,8 +139,33 @@ def _vnoise(x, y, z, salt):
 
 
 @njit(cache=True, fastmath=True)
-def _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-            no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo, foot):
+def _height(
+    x,
+    y,
+    z,
+    cr_cell,
+    cr_p,
+    cr_rot,
+    cr_salt,
+    cr_depth,
+    bo_cell,
+    bo_p,
+    bo_rot,
+    bo_salt,
+    bo_h,
+    no_lam,
+    no_amp,
+    no_rot,
+    no_salt,
+    ncand,
+    want_albedo,
+    al_lam,
+    al_amp,
+    al_rot,
+    al_salt,
+    al_bo,
+    foot,
+):
     # foot: pixel footprint (scene units) for anti-aliasing the *gradient* only (h is never filtered):
     #   octaves whose features are below ~1 px fade out of grad h; foot <= 0 keeps all.
     # ncand: (Kc + Kb,) int64 candidates per cell of each crater then boulder octave
@@ -233,14 +262,13 @@ def _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo
                 # lumpy, angular blocks: the dome is modulated by value noise in the boulder's frame
                 nv, nx, ny, nz = _vnoise(ox * 3.0 / r + 17.0 * _u16(h2, 3), oy * 3.0 / r, oz * 3.0 / r, h2)
                 mod = 1.0 + _BN * nv
-                bb = base ** _BX
+                bb = base**_BX
                 hv = H * bb * mod
                 if hv > bmax:
                     bmax = hv
                     w1 = -2.0 * _BX * H * bb / base * mod  # d(H base^BX)/d(q2) * dq2/dp factor
                     w2 = H * bb * _BN * 3.0 / r
-                    bgx, bgy, bgz = _rot_t(R, k, w1 * dx / sx + w2 * nx, w1 * dy / sy + w2 * ny,
-                                           w1 * dz / sz + w2 * nz, wk / c)
+                    bgx, bgy, bgz = _rot_t(R, k, w1 * dx / sx + w2 * nx, w1 * dy / sy + w2 * ny, w1 * dz / sz + w2 * nz, wk / c)
                     balb = _boulder_albedo(h2, al_bo)
     h += bmax
     gx += bgx
@@ -306,8 +334,15 @@ class SurfaceDetail:
         from .shapes import RUBBLE_PILES
 
         if name in RUBBLE_PILES:
-            base = dict(crater_density=0.8, crater_depth=0.3, boulder_density=1.2, boulder_radius_max=1.5,
-                        boulder_height=0.45, boulder_octaves=4, max_per_cell=2)
+            base = dict(
+                crater_density=0.8,
+                crater_depth=0.3,
+                boulder_density=1.2,
+                boulder_radius_max=1.5,
+                boulder_height=0.45,
+                boulder_octaves=4,
+                max_per_cell=2,
+            )
             if name == "bennu":  # Golish et al. 2021 (Icarus 357, 113724): median normal albedo 0.046, a
                 # distribution ~25 % FWHM with a long bright tail, sparse boulders above 0.10 (> 2.2x median)
                 base.update(boulder_albedo_sigma=0.11, bright_fraction=0.02, bright_factor=(2.2, 3.0))
@@ -336,26 +371,40 @@ class SurfaceDetail:
             return np.where(nc > 0, lam / np.maximum(nc, 1), 0.0), nc
 
         kc = np.arange(self.crater_octaves if self.crater_density > 0 else 0)
-        cr_cell = L * self.crater_radius_max / _R_FRAC[1] * 0.5 ** kc
+        cr_cell = L * self.crater_radius_max / _R_FRAC[1] * 0.5**kc
         cr_p, cr_n = counts(self.crater_density, self.crater_slope, kc)
         kb = np.arange(self.boulder_octaves if self.boulder_density > 0 else 0)
-        bo_cell = L * self.boulder_radius_max / 0.45 * 0.5 ** kb
+        bo_cell = L * self.boulder_radius_max / 0.45 * 0.5**kb
         bo_p, bo_n = counts(self.boulder_density, self.boulder_slope, kb)
         kn = np.arange(self.noise_octaves)
-        no_lam = L * self.noise_wavelength * 0.5 ** kn
+        no_lam = L * self.noise_wavelength * 0.5**kn
         no_amp = L * self.noise_amplitude * 0.5 ** (self.hurst * kn)
         al_lam = L * np.array([8.0, 2.0, 0.5])
         al_amp = self.albedo_variation * np.array([0.6, 0.3, 0.2])
         self.tables = dict(
-            cr_cell=cr_cell, cr_p=cr_p, cr_rot=rots(len(kc)), cr_salt=salts(len(kc)),
+            cr_cell=cr_cell,
+            cr_p=cr_p,
+            cr_rot=rots(len(kc)),
+            cr_salt=salts(len(kc)),
             cr_depth=np.full(len(kc), self.crater_depth),
-            bo_cell=bo_cell, bo_p=bo_p, bo_rot=rots(len(kb)), bo_salt=salts(len(kb)),
+            bo_cell=bo_cell,
+            bo_p=bo_p,
+            bo_rot=rots(len(kb)),
+            bo_salt=salts(len(kb)),
             bo_h=np.full(len(kb), self.boulder_height),
-            no_lam=no_lam, no_amp=no_amp, no_rot=rots(len(kn)), no_salt=salts(len(kn)),
+            no_lam=no_lam,
+            no_amp=no_amp,
+            no_rot=rots(len(kn)),
+            no_salt=salts(len(kn)),
             ncand=np.concatenate([cr_n, bo_n]).astype(np.int64),
-            al_lam=al_lam, al_amp=al_amp, al_rot=rots(3), al_salt=salts(3),
-            al_bo=np.array([*self.boulder_albedo, self.boulder_albedo_sigma, self.bright_fraction,
-                            *self.bright_factor], np.float64))
+            al_lam=al_lam,
+            al_amp=al_amp,
+            al_rot=rots(3),
+            al_salt=salts(3),
+            al_bo=np.array(
+                [*self.boulder_albedo, self.boulder_albedo_sigma, self.bright_fraction, *self.bright_factor], np.float64
+            ),
+        )
         # bounds of h for the ray march: from h at random points of a plane patch, with margin
         # (an occasional higher peak is cut: its rays miss)
         P = np.random.default_rng([self.seed, 77]).uniform(-50 * L, 50 * L, (20000, 3))
@@ -366,9 +415,23 @@ class SurfaceDetail:
     @property
     def args(self):
         t = self.tables
-        return (t["cr_cell"], t["cr_p"], t["cr_rot"], t["cr_salt"], t["cr_depth"], t["bo_cell"], t["bo_p"],
-                t["bo_rot"], t["bo_salt"], t["bo_h"], t["no_lam"], t["no_amp"], t["no_rot"], t["no_salt"],
-                t["ncand"])
+        return (
+            t["cr_cell"],
+            t["cr_p"],
+            t["cr_rot"],
+            t["cr_salt"],
+            t["cr_depth"],
+            t["bo_cell"],
+            t["bo_p"],
+            t["bo_rot"],
+            t["bo_salt"],
+            t["bo_h"],
+            t["no_lam"],
+            t["no_amp"],
+            t["no_rot"],
+            t["no_salt"],
+            t["ncand"],
+        )
 
     @property
     def albedo_args(self):
@@ -383,23 +446,97 @@ class SurfaceDetail:
 
 
 @njit(cache=True)
-def _height_many(X, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-                 no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo):
+def _height_many(
+    X,
+    cr_cell,
+    cr_p,
+    cr_rot,
+    cr_salt,
+    cr_depth,
+    bo_cell,
+    bo_p,
+    bo_rot,
+    bo_salt,
+    bo_h,
+    no_lam,
+    no_amp,
+    no_rot,
+    no_salt,
+    ncand,
+    want_albedo,
+    al_lam,
+    al_amp,
+    al_rot,
+    al_salt,
+    al_bo,
+):
     n = X.shape[0]
     h = np.empty(n)
     g = np.empty((n, 3))
     a = np.empty(n)
     for i in range(n):
         h[i], g[i, 0], g[i, 1], g[i, 2], a[i] = _height(
-            X[i, 0], X[i, 1], X[i, 2], cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-            bo_h, no_lam, no_amp, no_rot, no_salt, ncand, want_albedo, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)
+            X[i, 0],
+            X[i, 1],
+            X[i, 2],
+            cr_cell,
+            cr_p,
+            cr_rot,
+            cr_salt,
+            cr_depth,
+            bo_cell,
+            bo_p,
+            bo_rot,
+            bo_salt,
+            bo_h,
+            no_lam,
+            no_amp,
+            no_rot,
+            no_salt,
+            ncand,
+            want_albedo,
+            al_lam,
+            al_amp,
+            al_rot,
+            al_salt,
+            al_bo,
+            0.0,
+        )
     return h, g, a
 
 
 @njit(cache=True)
-def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell, cr_p, cr_rot, cr_salt, cr_depth,
-               bo_cell, bo_p, bo_rot, bo_salt, bo_h, no_lam, no_amp, no_rot, no_salt, ncand,
-               al_lam, al_amp, al_rot, al_salt, al_bo):
+def _intersect(
+    C,
+    D,
+    s0,
+    N,
+    h_max,
+    h_min,
+    n_march,
+    n_refine,
+    pix_angle,
+    cr_cell,
+    cr_p,
+    cr_rot,
+    cr_salt,
+    cr_depth,
+    bo_cell,
+    bo_p,
+    bo_rot,
+    bo_salt,
+    bo_h,
+    no_lam,
+    no_amp,
+    no_rot,
+    no_salt,
+    ncand,
+    al_lam,
+    al_amp,
+    al_rot,
+    al_salt,
+    al_bo,
+):
     """First crossing of rays ``C + s D`` (D (N, 3) unit) with the displaced surface of the facet hit
     at range ``s0`` with normal ``N``. Returns s (NaN: none), grad h, albedo factor, height at root.
 
@@ -433,8 +570,33 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
             x = C[0] + s_b * D[i, 0]
             y = C[1] + s_b * D[i, 1]
             z = C[2] + s_b * D[i, 2]
-            hv = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-                         bo_h, no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)[0]
+            hv = _height(
+                x,
+                y,
+                z,
+                cr_cell,
+                cr_p,
+                cr_rot,
+                cr_salt,
+                cr_depth,
+                bo_cell,
+                bo_p,
+                bo_rot,
+                bo_salt,
+                bo_h,
+                no_lam,
+                no_amp,
+                no_rot,
+                no_salt,
+                ncand,
+                False,
+                al_lam,
+                al_amp,
+                al_rot,
+                al_salt,
+                al_bo,
+                0.0,
+            )[0]
             g_b = (s0[i] - s_b) * dn - hv
             if g_b <= 0.0:
                 found = True
@@ -451,9 +613,33 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
             y = C[1] + s * D[i, 1]
             z = C[2] + s * D[i, 2]
             last = k == n_refine
-            hv, gx, gy, gz, alb = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p,
-                                          bo_rot, bo_salt, bo_h, no_lam, no_amp, no_rot, no_salt, ncand, last,
-                                          al_lam, al_amp, al_rot, al_salt, al_bo, s * pix_angle if last else 0.0)
+            hv, gx, gy, gz, alb = _height(
+                x,
+                y,
+                z,
+                cr_cell,
+                cr_p,
+                cr_rot,
+                cr_salt,
+                cr_depth,
+                bo_cell,
+                bo_p,
+                bo_rot,
+                bo_salt,
+                bo_h,
+                no_lam,
+                no_amp,
+                no_rot,
+                no_salt,
+                ncand,
+                last,
+                al_lam,
+                al_amp,
+                al_rot,
+                al_salt,
+                al_bo,
+                s * pix_angle if last else 0.0,
+            )
             if last:
                 break
             g_m = (s0[i] - s) * dn - hv
@@ -475,8 +661,34 @@ def _intersect(C, D, s0, N, h_max, h_min, n_march, n_refine, pix_angle, cr_cell,
 
 
 @njit(cache=True)
-def _horizon(X, N, H0, S, h_max, steps, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt,
-             bo_h, no_lam, no_amp, no_rot, no_salt, ncand, al_lam, al_amp, al_rot, al_salt, al_bo):
+def _horizon(
+    X,
+    N,
+    H0,
+    S,
+    h_max,
+    steps,
+    cr_cell,
+    cr_p,
+    cr_rot,
+    cr_salt,
+    cr_depth,
+    bo_cell,
+    bo_p,
+    bo_rot,
+    bo_salt,
+    bo_h,
+    no_lam,
+    no_amp,
+    no_rot,
+    no_salt,
+    ncand,
+    al_lam,
+    al_amp,
+    al_rot,
+    al_salt,
+    al_bo,
+):
     """Self-shadow of the relief: march from surface points X (N, 3) towards the Sun S (3,) at
     distances ``steps`` and report True where the relief rises above the sun ray. ``N`` are the facet
     normals, ``H0`` (N,) the heights of X above them (= h(X) on the surface)."""
@@ -493,8 +705,33 @@ def _horizon(X, N, H0, S, h_max, steps, cr_cell, cr_p, cr_rot, cr_salt, cr_depth
             x = X[i, 0] + t * S[0]
             y = X[i, 1] + t * S[1]
             z = X[i, 2] + t * S[2]
-            hv = _height(x, y, z, cr_cell, cr_p, cr_rot, cr_salt, cr_depth, bo_cell, bo_p, bo_rot, bo_salt, bo_h,
-                         no_lam, no_amp, no_rot, no_salt, ncand, False, al_lam, al_amp, al_rot, al_salt, al_bo, 0.0)[0]
+            hv = _height(
+                x,
+                y,
+                z,
+                cr_cell,
+                cr_p,
+                cr_rot,
+                cr_salt,
+                cr_depth,
+                bo_cell,
+                bo_p,
+                bo_rot,
+                bo_salt,
+                bo_h,
+                no_lam,
+                no_amp,
+                no_rot,
+                no_salt,
+                ncand,
+                False,
+                al_lam,
+                al_amp,
+                al_rot,
+                al_salt,
+                al_bo,
+                0.0,
+            )[0]
             if hv > ray_h:
                 out[i] = True
                 break
@@ -504,9 +741,19 @@ def _horizon(X, N, H0, S, h_max, steps, cr_cell, cr_p, cr_rot, cr_salt, cr_depth
 def intersect(detail: SurfaceDetail, C, D, s0, N, n_march: int = 8, n_refine: int = 3, pix_angle: float = 0.0):
     """Vectorised wrapper of :func:`_intersect` (see there). ``pix_angle`` (rad per pixel) fades
     sub-pixel octaves out of the returned gradient (shading anti-aliasing); ranges are unaffected."""
-    return _intersect(np.asarray(C, np.float64), np.ascontiguousarray(D, np.float64),
-                      np.ascontiguousarray(s0, np.float64), np.ascontiguousarray(N, np.float64),
-                      detail.h_max, detail.h_min, n_march, n_refine, pix_angle, *detail.args, *detail.albedo_args)
+    return _intersect(
+        np.asarray(C, np.float64),
+        np.ascontiguousarray(D, np.float64),
+        np.ascontiguousarray(s0, np.float64),
+        np.ascontiguousarray(N, np.float64),
+        detail.h_max,
+        detail.h_min,
+        n_march,
+        n_refine,
+        pix_angle,
+        *detail.args,
+        *detail.albedo_args,
+    )
 
 
 def horizon_shadow(detail: SurfaceDetail, X, N, H0, S, n_steps: int = 6, foot=None):
@@ -518,9 +765,16 @@ def horizon_shadow(detail: SurfaceDetail, X, N, H0, S, n_steps: int = 6, foot=No
     if foot is not None:
         lo = max(lo, float(foot))
     steps = np.geomspace(min(lo, detail.scale), 2.0 * detail.scale, n_steps)
-    return _horizon(np.ascontiguousarray(X, np.float64), np.ascontiguousarray(N, np.float64),
-                    np.ascontiguousarray(H0, np.float64), np.asarray(S, np.float64), detail.h_max, steps,
-                    *detail.args, *detail.albedo_args)
+    return _horizon(
+        np.ascontiguousarray(X, np.float64),
+        np.ascontiguousarray(N, np.float64),
+        np.ascontiguousarray(H0, np.float64),
+        np.asarray(S, np.float64),
+        detail.h_max,
+        steps,
+        *detail.args,
+        *detail.albedo_args,
+    )
 
 
 def set_threads(n: int) -> None:

@@ -46,8 +46,17 @@ class View:
     info: dict
 
 
-def sample_views(shape, n: int, rng, fov_deg: float = 20.0, cone_deg: float = 35.0, gsd_spread: float = 4.0,
-                 phase_deg=(0.0, 120.0), roll_deg: float = 25.0, intersector=None) -> list[View]:
+def sample_views(
+    shape,
+    n: int,
+    rng,
+    fov_deg: float = 20.0,
+    cone_deg: float = 35.0,
+    gsd_spread: float = 4.0,
+    phase_deg=(0.0, 120.0),
+    roll_deg: float = 25.0,
+    intersector=None,
+) -> list[View]:
     """``n`` views of ``shape`` (a ShapeModel); ``fov_deg`` is the narrower field of view."""
     from ..errors import optional_import
 
@@ -96,7 +105,12 @@ def sample_views(shape, n: int, rng, fov_deg: float = 20.0, cone_deg: float = 35
         up = _rotate(up_seq, v, np.radians(rng.uniform(-roll_deg, roll_deg)))
         R, t = look_at(C, T, up)
         e = (C - T) / np.linalg.norm(C - T)
-        views.append(View(R, t, sun / np.linalg.norm(sun), dict(
-            altitude=float(alt), phase_deg=float(np.degrees(np.arccos(np.clip(e @ sun, -1, 1)))),
-            near=float(u))))
+        views.append(
+            View(
+                R,
+                t,
+                sun / np.linalg.norm(sun),
+                dict(altitude=float(alt), phase_deg=float(np.degrees(np.arccos(np.clip(e @ sun, -1, 1)))), near=float(u)),
+            )
+        )
     return views

@@ -79,8 +79,7 @@ class SceneData:
         if self.ids:
             self.scene.load_depth(self.ids[0])  # UserError → `didymosnet render ... --depth-only`
         self._views = {}
-        self.key = self.path.name if self.path.name not in ("c00", "c01", "c02") else \
-            f"{self.path.parent.name}_{self.path.name}"
+        self.key = self.path.name if self.path.name not in ("c00", "c01", "c02") else f"{self.path.parent.name}_{self.path.name}"
 
     def name(self, i) -> str:
         return self.scene.names[i] if isinstance(self.scene.names, dict) else str(self.scene.image_path(i).name)
@@ -88,6 +87,7 @@ class SceneData:
     def view(self, i) -> View:
         if i not in self._views:
             R, t = self.scene.pose(i)
-            self._views[i] = View(self.scene.camera(i), np.asarray(R), np.asarray(t), self.scene.load_depth(i),
-                                  self.scene.load_mask(i).astype(bool))
+            self._views[i] = View(
+                self.scene.camera(i), np.asarray(R), np.asarray(t), self.scene.load_depth(i), self.scene.load_mask(i).astype(bool)
+            )
         return self._views[i]

@@ -70,8 +70,9 @@ class SceneWriter:
         self.images: dict[int, colmap.ColmapImage] = {}
         self.cameras: dict[int, Camera] = {}
 
-    def add_image(self, image_id: int, name: str, cam: Camera, R, t, image=None, depth=None, mask=None,
-                  sun=None, info: dict | None = None) -> None:
+    def add_image(
+        self, image_id: int, name: str, cam: Camera, R, t, image=None, depth=None, mask=None, sun=None, info: dict | None = None
+    ) -> None:
         """Register image ``image_id`` with pose ``x_C = R x_B + t``; write whichever arrays are given.
 
         ``image`` H x W uint8/uint16, ``depth`` float32 range (NaN = miss), ``mask`` bool; ``sun`` unit
@@ -88,8 +89,9 @@ class SceneWriter:
             write_npy(dp, validate_depth(depth, dp, (cam.height, cam.width)))
         if mask is not None:
             write_png(mp, np.asarray(mask, bool))
-        self.images[image_id] = colmap.ColmapImage(int(image_id), colmap.rotmat_to_qvec(R),
-                                                   np.asarray(t, np.float64).copy(), cid, name)
+        self.images[image_id] = colmap.ColmapImage(
+            int(image_id), colmap.rotmat_to_qvec(R), np.asarray(t, np.float64).copy(), cid, name
+        )
         if sun is not None:
             self.meta["sun"][name] = [float(v) for v in np.asarray(sun, np.float64) / np.linalg.norm(sun)]
         if info:
@@ -117,8 +119,14 @@ def _attach_tracks(images, xyz, obs):
             iids.append(iid)
             idxs.append(len(lst))
             lst.append((u + 0.5, v + 0.5, pid))
-        pts[pid] = colmap.ColmapPoint3D(pid, np.asarray(X, np.float64), np.array([128, 128, 128], np.uint8), 0.0,
-                                        np.array(iids, np.int64), np.array(idxs, np.int64))
+        pts[pid] = colmap.ColmapPoint3D(
+            pid,
+            np.asarray(X, np.float64),
+            np.array([128, 128, 128], np.uint8),
+            0.0,
+            np.array(iids, np.int64),
+            np.array(idxs, np.int64),
+        )
     for iid, lst in per_img.items():
         a = np.array(lst, np.float64).reshape(-1, 3)
         images[iid].xys = a[:, :2]

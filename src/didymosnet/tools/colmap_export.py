@@ -72,16 +72,20 @@ def _export(features, matches, database: Path, intrinsics) -> dict:
             n0_kp = len(feats["images"][n0]["keypoints"])
             n1_kp = len(feats["images"][n1]["keypoints"])
             if len(m["matches0"]) != n0_kp or (len(m["matches0"]) and m["matches0"].max() >= n1_kp):
-                raise UserError(f"pair {n0} {n1} in {matches} does not fit the keypoints of {features} "
-                                "(matched with another features file?)")
+                raise UserError(
+                    f"pair {n0} {n1} in {matches} does not fit the keypoints of {features} (matched with another features file?)"
+                )
             pm = h5files.matches_to_pairs(m["matches0"]).astype(np.uint32)
             db.write_matches(ids[n0], ids[n1], pm)
             n_m += 1
             if m.get("verify", "none") in ("fundamental", "essential"):
                 tv = pycolmap.TwoViewGeometry()
                 tv.inlier_matches = pm
-                tv.config = (pycolmap.TwoViewGeometryConfiguration.CALIBRATED if m["verify"] == "essential"
-                             else pycolmap.TwoViewGeometryConfiguration.UNCALIBRATED)
+                tv.config = (
+                    pycolmap.TwoViewGeometryConfiguration.CALIBRATED
+                    if m["verify"] == "essential"
+                    else pycolmap.TwoViewGeometryConfiguration.UNCALIBRATED
+                )
                 db.write_two_view_geometry(ids[n0], ids[n1], tv)
                 n_tv += 1
     finally:

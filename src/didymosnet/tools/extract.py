@@ -36,13 +36,29 @@ def extract_image(ext, img: np.ndarray, mask=None, max_side: int = MAX_SIDE) -> 
         mask, _ = cap_size(mask, max_side)
     f = ext(small, mask)
     kp = f.keypoints
-    return {"keypoints": to_original(kp.xy, fac), "scales": kp.scale * np.float32(fac), "scores": kp.score,
-            "descriptors": f.descriptors, "image_size": (w, h)}
+    return {
+        "keypoints": to_original(kp.xy, fac),
+        "scales": kp.scale * np.float32(fac),
+        "scores": kp.score,
+        "descriptors": f.descriptors,
+        "image_size": (w, h),
+    }
 
 
-def extract_features(inputs, out, feature="dog+didymosnet", n_features=N_FEATURES, weights=None, superpoint_weights=None,
-                     overwrite=False, progress=True, max_side=MAX_SIDE, mask=None, allow_random=False,
-                     log=None) -> ExtractResult:
+def extract_features(
+    inputs,
+    out,
+    feature="dog+didymosnet",
+    n_features=N_FEATURES,
+    weights=None,
+    superpoint_weights=None,
+    overwrite=False,
+    progress=True,
+    max_side=MAX_SIDE,
+    mask=None,
+    allow_random=False,
+    log=None,
+) -> ExtractResult:
     """Extract features of every input image into ``out`` (h5), resuming an existing file.
 
     Images already in the file are skipped unless ``overwrite``. A file written by another
@@ -73,8 +89,7 @@ def extract_features(inputs, out, feature="dog+didymosnet", n_features=N_FEATURE
         target = partial_path(out)  # a new file appears under its name only when complete
         if h5files.file_state(target, feature, version) not in ("same", "absent"):
             target.unlink(missing_ok=True)
-    conf = {"n_features": int(n_features), "max_side": max_side, "weights": str(weights) if weights else None,
-            "root": str(root)}
+    conf = {"n_features": int(n_features), "max_side": max_side, "weights": str(weights) if weights else None, "root": str(root)}
     with h5files.open_h5(target, "a") as f:
         h5files.cleanup(f)
         h5files.write_header(f, feature, version, conf=json.dumps(conf))
@@ -98,8 +113,7 @@ def extract_features(inputs, out, feature="dog+didymosnet", n_features=N_FEATURE
             continue
         # open/close per image: the file on disk is consistent between images
         with h5files.open_h5(target, "a") as f:
-            h5files.write_features(f, it.name, d["keypoints"], d["scales"], d["scores"], d["descriptors"],
-                                   d["image_size"])
+            h5files.write_features(f, it.name, d["keypoints"], d["scales"], d["scores"], d["descriptors"], d["image_size"])
         res.written.append(it.name)
         res.n_keypoints[it.name] = len(d["keypoints"])
     if target != out:

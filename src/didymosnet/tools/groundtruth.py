@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def match_correct(kp0: np.ndarray, kp1: np.ndarray, matches: np.ndarray, view0, view1, max_px: float = 3.0,
-                  occlusion_tol: float = 0.01) -> np.ndarray:
+def match_correct(
+    kp0: np.ndarray, kp1: np.ndarray, matches: np.ndarray, view0, view1, max_px: float = 3.0, occlusion_tol: float = 0.01
+) -> np.ndarray:
     """(M,) bool: match (i, j) is correct when keypoint i of image 0, back-projected through its
     range map and projected into image 1, is visible there (in front, inside the frame, with a
     finite range (the mask is not used, as before: ``visible(use_mask=False)``), not occluded within

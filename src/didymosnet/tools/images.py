@@ -17,6 +17,7 @@ from ..errors import UserError
 from ..features.io import MAX_FRAMES, list_images, read_frames, read_gray
 
 from ..defaults import MAX_SIDE  # px; larger images are downscaled (INTER_AREA) before detection
+
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".m4v")
 MULTI_FRAME = (".gif", ".tif", ".tiff")
 
@@ -75,8 +76,7 @@ def _n_frames(path: Path) -> int:
     try:
         with Image.open(path) as im:
             return max(1, min(int(getattr(im, "n_frames", 1)), MAX_FRAMES))
-    except (UnidentifiedImageError, OSError, ValueError, TypeError, IndexError, KeyError, EOFError,
-            Image.DecompressionBombError):
+    except (UnidentifiedImageError, OSError, ValueError, TypeError, IndexError, KeyError, EOFError, Image.DecompressionBombError):
         return 1  # let the reader raise its one-line error later
 
 
@@ -142,5 +142,3 @@ def to_original(xy: np.ndarray, factor: float) -> np.ndarray:
     if factor == 1.0:
         return xy
     return ((xy + 0.5) * factor - 0.5).astype(np.float32)
-
-

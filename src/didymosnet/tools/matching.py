@@ -103,8 +103,7 @@ def read_intrinsics(camera_dir=None, fx=None, fy=None, cx=None, cy=None):
             raise UserError(f"cannot read COLMAP model {camera_dir}: {str(e).splitlines()[0][:120]}") from None
         # COLMAP's principal point has the top-left pixel centre at (0.5, 0.5); ours at (0, 0)
         shift = np.array([[0, 0, -0.5], [0, 0, -0.5], [0, 0, 0]])
-        Ks = {im.name: np.asarray(rec.cameras[im.camera_id].calibration_matrix()) + shift
-              for im in rec.images.values()}
+        Ks = {im.name: np.asarray(rec.cameras[im.camera_id].calibration_matrix()) + shift for im in rec.images.values()}
         if not Ks:
             raise UserError(f"no images in COLMAP model {camera_dir}")
 
@@ -112,6 +111,7 @@ def read_intrinsics(camera_dir=None, fx=None, fy=None, cx=None, cy=None):
             if name not in Ks:
                 raise UserError(f"image {name} is not in the COLMAP model {camera_dir}")
             return Ks[name]
+
         return lookup
     if fx is not None:
         if cx is None or cy is None:
@@ -135,8 +135,20 @@ class MatchResult:
     stats: dict = field(default_factory=dict)  # pair -> (n_putative, n_inliers)
 
 
-def match_features(features, out, pairs=None, sequential=None, exhaustive=False, ratio=None, verify_method=None,
-                   ransac_px=RANSAC_PX, intrinsics=None, overwrite=False, progress=True, log=None) -> MatchResult:
+def match_features(
+    features,
+    out,
+    pairs=None,
+    sequential=None,
+    exhaustive=False,
+    ratio=None,
+    verify_method=None,
+    ransac_px=RANSAC_PX,
+    intrinsics=None,
+    overwrite=False,
+    progress=True,
+    log=None,
+) -> MatchResult:
     """Match the image pairs of a features file into a matches file (layout in :mod:`didymosnet.features.h5files`).
 
     A pair naming an image missing from the features file is reported through ``log`` and
@@ -198,8 +210,9 @@ def match_features(features, out, pairs=None, sequential=None, exhaustive=False,
             K0 = K1 = None
             if verify_method == "essential":
                 K0, K1 = intrinsics(n0), intrinsics(n1)
-            r = match_pair(a["keypoints"], a["descriptors"], b["keypoints"], b["descriptors"], ratio,
-                           verify_method, ransac_px, K0, K1)
+            r = match_pair(
+                a["keypoints"], a["descriptors"], b["keypoints"], b["descriptors"], ratio, verify_method, ransac_px, K0, K1
+            )
             keep = r.matches if r.inliers is None else r.matches[r.inliers]
             ksc = r.scores if r.inliers is None else r.scores[r.inliers]
             m0 = np.full(len(a["keypoints"]), -1, np.int32)
@@ -207,9 +220,19 @@ def match_features(features, out, pairs=None, sequential=None, exhaustive=False,
             m0[keep[:, 0]] = keep[:, 1]
             s0[keep[:, 0]] = ksc
             with h5files.open_h5(target, "a") as f:
-                h5files.write_matches(f, n0, n1, m0, s0, {"n_putative": r.n_putative, "n_inliers": r.n_inliers,
-                                                          "verify": verify_method or "none",
-                                                          "ransac_px": float(ransac_px)})
+                h5files.write_matches(
+                    f,
+                    n0,
+                    n1,
+                    m0,
+                    s0,
+                    {
+                        "n_putative": r.n_putative,
+                        "n_inliers": r.n_inliers,
+                        "verify": verify_method or "none",
+                        "ransac_px": float(ransac_px),
+                    },
+                )
             res.written.append((n0, n1))
             res.stats[(n0, n1)] = (r.n_putative, r.n_inliers)
     if target != out:
@@ -221,8 +244,9 @@ def _pair_keys(f):
     import h5py
 
     keys = []
-    f.visititems(lambda n, o: keys.append(n) if isinstance(o, h5py.Group) and "matches0" in o
-                 and not n.startswith(h5files.TMP) else None)
+    f.visititems(
+        lambda n, o: keys.append(n) if isinstance(o, h5py.Group) and "matches0" in o and not n.startswith(h5files.TMP) else None
+    )
     return keys
 
 
@@ -237,8 +261,18 @@ class ImagePairResult:
     ms_extract: float  # mean wall ms per image
 
 
-def match_image_pair(path0, path1, feature="sift", n_features=2000, weights=None, ratio=None,
-                     ransac_px=RANSAC_PX, mask=None, extractor=None, allow_random=False) -> ImagePairResult:
+def match_image_pair(
+    path0,
+    path1,
+    feature="sift",
+    n_features=2000,
+    weights=None,
+    ratio=None,
+    ransac_px=RANSAC_PX,
+    mask=None,
+    extractor=None,
+    allow_random=False,
+) -> ImagePairResult:
     """Extract, match and F-RANSAC-verify two image files."""
     import time
 
@@ -252,6 +286,7 @@ def match_image_pair(path0, path1, feature="sift", n_features=2000, weights=None
     t = time.perf_counter()
     fs = [extract_image(ext, im, load_mask(mask, im.shape)) for im in imgs]
     ms = (time.perf_counter() - t) * 500.0
-    r = match_pair(fs[0]["keypoints"], fs[0]["descriptors"], fs[1]["keypoints"], fs[1]["descriptors"], ratio,
-                   "fundamental", ransac_px)
+    r = match_pair(
+        fs[0]["keypoints"], fs[0]["descriptors"], fs[1]["keypoints"], fs[1]["descriptors"], ratio, "fundamental", ransac_px
+    )
     return ImagePairResult(feature, imgs[0], imgs[1], fs[0]["keypoints"], fs[1]["keypoints"], r, ms)

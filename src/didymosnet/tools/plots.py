@@ -21,8 +21,7 @@ def _plt():
     return plt
 
 
-def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_lines=400, gap=10,
-                 wrong_as_dots=False):
+def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_lines=400, gap=10, wrong_as_dots=False):
     """Two images side by side on ``ax`` with match lines.
 
     ``correct``: (M,) bool → green (True) / red (False); None → all yellow; ``wrong_as_dots``: wrong
@@ -33,8 +32,8 @@ def draw_matches(ax, img0, img1, kp0, kp1, matches, correct=None, title="", max_
     h = max(img0.shape[0], img1.shape[0])
     w0 = img0.shape[1]
     canvas = np.zeros((h, w0 + gap + img1.shape[1]), np.uint8)
-    canvas[:img0.shape[0], :w0] = img0
-    canvas[:img1.shape[0], w0 + gap:] = img1
+    canvas[: img0.shape[0], :w0] = img0
+    canvas[: img1.shape[0], w0 + gap :] = img1
     ax.imshow(canvas, cmap="gray", vmin=0, vmax=255, interpolation="nearest")
     ax.set_axis_off()
     m = np.asarray(matches).reshape(-1, 2)
@@ -116,16 +115,22 @@ class MatchPanel:
     title: str = ""
 
 
-def plot_match_grid(path, panels: list[MatchPanel], suptitle="", colors: int | None = None, width: float = 10.0,
-                    dpi: int = 100, wrong_as_dots: bool = False):
+def plot_match_grid(
+    path,
+    panels: list[MatchPanel],
+    suptitle="",
+    colors: int | None = None,
+    width: float = 10.0,
+    dpi: int = 100,
+    wrong_as_dots: bool = False,
+):
     """Several match panels stacked → ``path`` (PNG), ``width`` inches at ``dpi``; ``colors``: re-save
     with an adaptive palette of that many colours (gray images and a few line colours lose nothing
     visible); ``wrong_as_dots``: see :func:`draw_matches`."""
     plt = _plt()
     img0, img1 = panels[0].img0, panels[0].img1
     aspect = max(img0.shape[0], img1.shape[0]) / (img0.shape[1] + img1.shape[1])
-    fig, axes = plt.subplots(len(panels), 1, figsize=(width, len(panels) * (width * aspect + 0.4) + 0.5), dpi=dpi,
-                             squeeze=False)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(width, len(panels) * (width * aspect + 0.4) + 0.5), dpi=dpi, squeeze=False)
     for ax, p in zip(axes[:, 0], panels):
         draw_matches(ax, p.img0, p.img1, p.kp0, p.kp1, p.matches, p.correct, p.title, wrong_as_dots=wrong_as_dots)
     _save(plt, fig, path, suptitle, colors)
@@ -146,8 +151,9 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
     tid_all, fr_all, xy_all = tracks.observations(min_length)
     cmap = plt.get_cmap("hsv")
     rng = np.random.default_rng(0)
-    fig, axes = plt.subplots(1, len(idx) + 1, figsize=(4.2 * (len(idx) + 1), 4.6), dpi=100,
-                             gridspec_kw={"width_ratios": [1] * len(idx) + [0.9]})
+    fig, axes = plt.subplots(
+        1, len(idx) + 1, figsize=(4.2 * (len(idx) + 1), 4.6), dpi=100, gridspec_kw={"width_ratios": [1] * len(idx) + [0.9]}
+    )
     for ax, f in zip(axes[:-1], idx):
         ax.imshow(frames[f], cmap="gray", vmin=0, vmax=255, interpolation="nearest")
         if mask is not None:
@@ -163,8 +169,11 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
                 c = cmap((t[s] * 0.618) % 1.0)
                 ax.plot(xy[s:e, 0], xy[s:e, 1], "-", color=c, lw=0.8)
                 ax.plot(xy[e - 1, 0], xy[e - 1, 1], ".", color=c, ms=2)
-        ax.set_title(f"{tracks.frame_names[f]}: {len(alive)} tracks ≥ {min_length} frames"
-                     + (f" ({len(shown)} drawn)" if len(shown) < len(alive) else ""), fontsize=9)
+        ax.set_title(
+            f"{tracks.frame_names[f]}: {len(alive)} tracks ≥ {min_length} frames"
+            + (f" ({len(shown)} drawn)" if len(shown) < len(alive) else ""),
+            fontsize=9,
+        )
         ax.set_axis_off()
     ax = axes[-1]
     long = lens[lens >= 2]
@@ -173,8 +182,10 @@ def plot_tracks(path, tracks, frames, n_panels=4, min_length=5, tail=8, mask=Non
     ax.set_xlabel("track length (frames)")
     ax.set_ylabel("tracks")
     ax.set_yscale("log")
-    ax.set_title(f"{len(long)} tracks ≥ 2 frames: mean {long.mean() if len(long) else 0:.1f}, "
-                 f"max {long.max() if len(long) else 0}", fontsize=9)
+    ax.set_title(
+        f"{len(long)} tracks ≥ 2 frames: mean {long.mean() if len(long) else 0:.1f}, max {long.max() if len(long) else 0}",
+        fontsize=9,
+    )
     _save(plt, fig, path, title)
 
 
@@ -186,9 +197,25 @@ def plot_stereo(path, shown) -> Path:
 
     sd = SceneData(shown.scene_dir)
     ia, ib = (sd.scene.load_image(i) for i in shown.ids)
-    panels = [MatchPanel(ia, ib, r.kp_a, r.kp_b, r.matches, r.correct,
-                         f"{r.feature}: {int(np.sum(r.correct))} correct / {len(r.matches)} matches, "
-                         f"pose err {r.pose_error:.1f}°") for r in shown.rows]
-    plot_match_grid(path, panels, f"{shown.scene}: {shown.names[0]} ↔ {shown.names[1]}; green = correct, red dots = "
-                    "wrong matches", colors=64, width=6.4, dpi=80, wrong_as_dots=True)
+    panels = [
+        MatchPanel(
+            ia,
+            ib,
+            r.kp_a,
+            r.kp_b,
+            r.matches,
+            r.correct,
+            f"{r.feature}: {int(np.sum(r.correct))} correct / {len(r.matches)} matches, pose err {r.pose_error:.1f}°",
+        )
+        for r in shown.rows
+    ]
+    plot_match_grid(
+        path,
+        panels,
+        f"{shown.scene}: {shown.names[0]} ↔ {shown.names[1]}; green = correct, red dots = wrong matches",
+        colors=64,
+        width=6.4,
+        dpi=80,
+        wrong_as_dots=True,
+    )
     return Path(path)

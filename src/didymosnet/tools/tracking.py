@@ -67,18 +67,28 @@ def track_stats(tr: Tracks) -> dict:
     """Track-length statistics over tracks seen in >= 2 frames (lengths in frames)."""
     lens = tr.lengths()
     long = lens[lens >= 2]
-    return {"n_frames": len(tr.frame_names), "n_tracks": int(len(long)),
-            "mean_length": float(long.mean()) if len(long) else 0.0,
-            "median_length": float(np.median(long)) if len(long) else 0.0,
-            "max_length": int(long.max()) if len(long) else 0,
-            "n_tracks_ge5": int((long >= 5).sum()),
-            "mean_keypoints": float(np.mean([len(k) for k in tr.keypoints])) if tr.keypoints else 0.0,
-            "mean_inliers": float(np.mean(tr.n_inliers[1:])) if len(tr.n_inliers) > 1 else 0.0}
+    return {
+        "n_frames": len(tr.frame_names),
+        "n_tracks": int(len(long)),
+        "mean_length": float(long.mean()) if len(long) else 0.0,
+        "median_length": float(np.median(long)) if len(long) else 0.0,
+        "max_length": int(long.max()) if len(long) else 0,
+        "n_tracks_ge5": int((long >= 5).sum()),
+        "mean_keypoints": float(np.mean([len(k) for k in tr.keypoints])) if tr.keypoints else 0.0,
+        "mean_inliers": float(np.mean(tr.n_inliers[1:])) if len(tr.n_inliers) > 1 else 0.0,
+    }
 
 
-def track_sequence(inputs, extractor, mask=None, ratio=None, ransac_px=RANSAC_PX, progress=True,
-                   frames: list[np.ndarray] | None = None, skipped: list | None = None
-                   ) -> tuple[Tracks, list[np.ndarray]]:
+def track_sequence(
+    inputs,
+    extractor,
+    mask=None,
+    ratio=None,
+    ransac_px=RANSAC_PX,
+    progress=True,
+    frames: list[np.ndarray] | None = None,
+    skipped: list | None = None,
+) -> tuple[Tracks, list[np.ndarray]]:
     """Track features through a sequence → (Tracks, frames as uint8 images).
 
     ``inputs``: a folder, glob, list, GIF or video (frames in name order); or pass ``frames``.
@@ -135,9 +145,13 @@ def link_tracks(names, feats, ratio=None, ransac_px=RANSAC_PX, pairs=None) -> Tr
             tr.n_inliers.append(-1)
         else:
             prev = feats[f - 1]
-            r = pairs[f - 1] if pairs is not None else match_pair(
-                prev["keypoints"], prev["descriptors"], d["keypoints"], d["descriptors"], ratio,
-                "fundamental", ransac_px)
+            r = (
+                pairs[f - 1]
+                if pairs is not None
+                else match_pair(
+                    prev["keypoints"], prev["descriptors"], d["keypoints"], d["descriptors"], ratio, "fundamental", ransac_px
+                )
+            )
             good = r.matches[r.inliers]
             ids[good[:, 1]] = tr.track_ids[-1][good[:, 0]]
             tr.n_putative.append(r.n_putative)

@@ -16,27 +16,27 @@ from ..errors import UserError
 DEFAULTS: dict = {
     "model": "didymosnet",
     "data": {
-        "train": None,          # patch HDF5 file (didymosnet make-patches), or a list of them
-        "weights": None,        # with a list: share of each file in every batch (None: by track count)
-        "val": None,            # separate validation file; None: split val tracks off `train`
-        "val_fraction": 0.05,   # fraction of tracks held out for validation when val is None
-        "val_pairs": 5000,      # positive and as many negative pairs for the per-epoch FPR95
+        "train": None,  # patch HDF5 file (didymosnet make-patches), or a list of them
+        "weights": None,  # with a list: share of each file in every batch (None: by track count)
+        "val": None,  # separate validation file; None: split val tracks off `train`
+        "val_fraction": 0.05,  # fraction of tracks held out for validation when val is None
+        "val_pairs": 5000,  # positive and as many negative pairs for the per-epoch FPR95
         "max_perspective": 60.0,  # degrees; pairs beyond are excluded (paper, "Training Details")
-        "max_patches": None,    # use only the first N tracks' patches (budgeted runs)
+        "max_patches": None,  # use only the first N tracks' patches (budgeted runs)
     },
     "train": {
         "epochs": 200,
-        "batch_pairs": 512,     # 512 pairs = batch of 1024 patches
+        "batch_pairs": 512,  # 512 pairs = batch of 1024 patches
         "lr": 0.01,
-        "lr_decay": "linear",   # HyNet: linear decay to 0 over all steps; or "none"
+        "lr_decay": "linear",  # HyNet: linear decay to 0 over all steps; or "none"
         "optimizer": "adam",
         "weight_decay": 0.0,
         "seed": 0,
-        "threads": None,        # torch intra-op threads; None: all cores
-        "device": "auto",       # auto: cuda if available, else cpu
+        "threads": None,  # torch intra-op threads; None: all cores
+        "device": "auto",  # auto: cuda if available, else cpu
         "channels_last": True,
-        "bf16_binary": True,    # binary convs in bfloat16 while training (±1 exact; CPU AMX / GPU)
-        "compile": False,       # torch.compile the forward (≈2–3× on CPU, ~1 min to compile)
+        "bf16_binary": True,  # binary convs in bfloat16 while training (±1 exact; CPU AMX / GPU)
+        "compile": False,  # torch.compile the forward (≈2–3× on CPU, ~1 min to compile)
         "max_steps_per_epoch": None,  # budgeted runs: cap the steps of an epoch
     },
     "loss": {"margin": 1.2, "alpha": 2.0, "sos_k": 8, "gamma": 0.1},
@@ -52,13 +52,20 @@ DEFAULTS: dict = {
 
 # (section, key) -> (type, lowest allowed, whether the lowest is allowed)
 _RANGES = {
-    ("train", "epochs"): (int, 1, True), ("train", "batch_pairs"): (int, 2, True),
-    ("train", "lr"): (float, 0.0, False), ("train", "weight_decay"): (float, 0.0, True),
-    ("train", "threads"): (int, 1, True), ("train", "max_steps_per_epoch"): (int, 1, True),
-    ("data", "val_pairs"): (int, 1, True), ("data", "val_fraction"): (float, 0.0, False),
-    ("data", "max_perspective"): (float, 0.0, False), ("data", "max_patches"): (int, 1, True),
-    ("loss", "margin"): (float, 0.0, True), ("loss", "alpha"): (float, 0.0, True),
-    ("loss", "sos_k"): (int, 1, True), ("loss", "gamma"): (float, 0.0, True),
+    ("train", "epochs"): (int, 1, True),
+    ("train", "batch_pairs"): (int, 2, True),
+    ("train", "lr"): (float, 0.0, False),
+    ("train", "weight_decay"): (float, 0.0, True),
+    ("train", "threads"): (int, 1, True),
+    ("train", "max_steps_per_epoch"): (int, 1, True),
+    ("data", "val_pairs"): (int, 1, True),
+    ("data", "val_fraction"): (float, 0.0, False),
+    ("data", "max_perspective"): (float, 0.0, False),
+    ("data", "max_patches"): (int, 1, True),
+    ("loss", "margin"): (float, 0.0, True),
+    ("loss", "alpha"): (float, 0.0, True),
+    ("loss", "sos_k"): (int, 1, True),
+    ("loss", "gamma"): (float, 0.0, True),
     ("distill", "weight"): (float, 0.0, True),
 }
 
@@ -81,10 +88,15 @@ def _check_values(c: dict) -> None:
         raise UserError(f"config data.train must be a file or a list of files, got {tr!r}")
     if w is not None:
         n = len(tr) if isinstance(tr, (list, tuple)) else 1
-        if not isinstance(w, (list, tuple)) or len(w) != n or \
-                not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in w) or sum(w) <= 0:
-            raise UserError(f"config data.weights must be {n} non-negative numbers (one per data.train file), "
-                            f"not all 0; got {w!r}")
+        if (
+            not isinstance(w, (list, tuple))
+            or len(w) != n
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0 for x in w)
+            or sum(w) <= 0
+        ):
+            raise UserError(
+                f"config data.weights must be {n} non-negative numbers (one per data.train file), not all 0; got {w!r}"
+            )
     if c["data"]["val_fraction"] >= 1:
         raise UserError(f"config data.val_fraction must be < 1, got {c['data']['val_fraction']!r}")
 
@@ -126,6 +138,7 @@ def load_config(path) -> dict:
         raise UserError(f"config {path} must be a YAML mapping")
     conf = resolve_config(data)
     base = path.parent
+
     def rel(v):
         if isinstance(v, str) and not v.startswith("pretrained:") and not Path(v).is_absolute() and (base / v).exists():
             return str((base / v).resolve())

@@ -98,8 +98,7 @@ def hardest_negatives(d0: torch.Tensor, d1: torch.Tensor) -> HardNegatives:
     return HardNegatives(neg0, neg1, anchor_side, neg_idx)
 
 
-def hybrid_triplet_loss(d0: torch.Tensor, d1: torch.Tensor, margin: float = MARGIN,
-                        alpha: float = ALPHA) -> torch.Tensor:
+def hybrid_triplet_loss(d0: torch.Tensor, d1: torch.Tensor, margin: float = MARGIN, alpha: float = ALPHA) -> torch.Tensor:
     """L_triplet = mean_k max(0, m + s_H(d_k, d'_k) − s_H(d_k^−, d'_k^−))."""
     hn = hardest_negatives(d0, d1)
     pos = hybrid_similarity(d0, d1, alpha)
@@ -142,8 +141,17 @@ def normalized_hamming_distance(b0: torch.Tensor, b1: torch.Tensor) -> torch.Ten
     return 2.0 * torch.sqrt(ham) / math.sqrt(b0.shape[1])
 
 
-def total_loss(desc0, desc1, raw0, raw1, binary: bool, gamma: float = GAMMA_L2,
-               margin: float = MARGIN, alpha: float = ALPHA, sos_k: int = SOS_K) -> dict:
+def total_loss(
+    desc0,
+    desc1,
+    raw0,
+    raw1,
+    binary: bool,
+    gamma: float = GAMMA_L2,
+    margin: float = MARGIN,
+    alpha: float = ALPHA,
+    sos_k: int = SOS_K,
+) -> dict:
     """L = L_triplet + R_SOS + γ·R_L2 for a batch of P pairs; returns the terms and ``loss``.
 
     ``desc*`` are the model outputs: unit vectors (float models) or {−1, +1}

@@ -38,8 +38,24 @@ from ..metrics import sample_eval_pairs
 from .validation import describe, validate
 
 CHECKPOINT = "checkpoint.pt"
-METRIC_KEYS = ["epoch", "step", "lr", "loss", "triplet", "sos", "l2", "distill", "val_loss", "val_fpr95",
-               "val_distinct", "val_bit_balance", "collapsed", "patches_per_s", "epoch_s", "wall_s"]
+METRIC_KEYS = [
+    "epoch",
+    "step",
+    "lr",
+    "loss",
+    "triplet",
+    "sos",
+    "l2",
+    "distill",
+    "val_loss",
+    "val_fpr95",
+    "val_distinct",
+    "val_bit_balance",
+    "collapsed",
+    "patches_per_s",
+    "epoch_s",
+    "wall_s",
+]
 
 
 class _TrackSubset:
@@ -124,19 +140,26 @@ class Trainer:
         if d["max_patches"]:
             self.train_set = self._limit_tracks(int(d["max_patches"]), c["seed"])
         source = getattr(self.ds, "source", np.zeros(len(self.ds), np.int64))[self.train_set.index]
-        self.sampler = PairSampler(self.train_set, batch_pairs=c["batch_pairs"],
-                                   max_perspective=d["max_perspective"], seed=c["seed"],
-                                   source=source, weights=d["weights"])
-        self.val_pairs = sample_eval_pairs(val_track, d["val_pairs"], seed=c["seed"],
-                                           perspective_fn=val_persp, max_perspective=d["max_perspective"])
+        self.sampler = PairSampler(
+            self.train_set,
+            batch_pairs=c["batch_pairs"],
+            max_perspective=d["max_perspective"],
+            seed=c["seed"],
+            source=source,
+            weights=d["weights"],
+        )
+        self.val_pairs = sample_eval_pairs(
+            val_track, d["val_pairs"], seed=c["seed"], perspective_fn=val_persp, max_perspective=d["max_perspective"]
+        )
         self.val_get = val_get
         self.val_track = val_track
         torch.manual_seed(c["seed"])
         self.model = build_model(self.conf["model"])
         self.init_report = None
         if self.conf["init"]["weights"]:
-            self.init_report = warm_start(self.model, self.conf["init"]["weights"], head=self.conf["init"]["head"],
-                                          seed=c["seed"])
+            self.init_report = warm_start(
+                self.model, self.conf["init"]["weights"], head=self.conf["init"]["head"], seed=c["seed"]
+            )
         self.model = self.model.to(self.device)
         self.teacher_desc = self._teacher_descriptors() if self.conf["distill"]["weight"] > 0 else None
         if c["channels_last"]:
@@ -179,11 +202,12 @@ class Trainer:
             fn = eng.describe
         else:
             teacher = teacher.to(self.device)
-            fn = (lambda p: describe(teacher, p, device=self.device))
+            fn = lambda p: describe(teacher, p, device=self.device)
         idx = np.arange(len(self.train_set))
-        out = [np.asarray(fn(self.train_set[idx[s:s + 8192]]), np.float32)
-               for s in tqdm(range(0, len(idx), 8192), desc="teacher descriptors", disable=not self.progress,
-                             leave=False)]
+        out = [
+            np.asarray(fn(self.train_set[idx[s : s + 8192]]), np.float32)
+            for s in tqdm(range(0, len(idx), 8192), desc="teacher descriptors", disable=not self.progress, leave=False)
+        ]
         return torch.from_numpy(np.concatenate(out)).to(self.device)
 
     def _limit_tracks(self, max_patches: int, seed: int) -> _TrackSubset:
@@ -198,14 +222,20 @@ class Trainer:
 
     # ---------------------------------------------------------------- state
     def state(self) -> dict:
-        return {"model": self.model.state_dict(), "opt": self.opt.state_dict(), "sched": self.sched.state_dict(),
-                "epoch": self.epoch, "step": self.step, "best": self.best, "wall": self.wall,
-                "conf": json.dumps(self.conf, sort_keys=True)}
+        return {
+            "model": self.model.state_dict(),
+            "opt": self.opt.state_dict(),
+            "sched": self.sched.state_dict(),
+            "epoch": self.epoch,
+            "step": self.step,
+            "best": self.best,
+            "wall": self.wall,
+            "conf": json.dumps(self.conf, sort_keys=True),
+        }
 
     def load_state(self, st: dict) -> None:
         if json.loads(st["conf"]) != json.loads(json.dumps(self.conf, sort_keys=True)):
-            raise UserError(f"{self.run_dir}: the checkpoint was written with another config; "
-                            "use a new run directory")
+            raise UserError(f"{self.run_dir}: the checkpoint was written with another config; use a new run directory")
         self.model.load_state_dict(st["model"], strict=True)
         self.opt.load_state_dict(st["opt"])
         self.sched.load_state_dict(st["sched"])
@@ -248,16 +278,24 @@ class Trainer:
         t0 = time.perf_counter()
         P = c["batch_pairs"]
         it = self.sampler.batches(e)
-        bar = tqdm(total=self.steps_per_epoch, desc=f"epoch {e + 1}/{n}", unit="step",
-                   disable=not self.progress, leave=False)
+        bar = tqdm(total=self.steps_per_epoch, desc=f"epoch {e + 1}/{n}", unit="step", disable=not self.progress, leave=False)
         k = 0
         for ia, ib in it:
             if k >= self.steps_per_epoch:
                 break
             x = self._batch(ia, ib)
             desc, raw = self._forward(x)
-            out = total_loss(desc[:P], desc[P:], raw[:P], raw[P:], binary=self.model.binary_descriptor,
-                             gamma=lc["gamma"], margin=lc["margin"], alpha=lc["alpha"], sos_k=lc["sos_k"])
+            out = total_loss(
+                desc[:P],
+                desc[P:],
+                raw[:P],
+                raw[P:],
+                binary=self.model.binary_descriptor,
+                gamma=lc["gamma"],
+                margin=lc["margin"],
+                alpha=lc["alpha"],
+                sos_k=lc["sos_k"],
+            )
             if self.teacher_desc is not None:
                 t = self.teacher_desc[torch.from_numpy(np.concatenate([ia, ib])).to(self.device)]
                 out["distill"] = distillation_loss(desc, t, binary=self.model.binary_descriptor)
@@ -278,8 +316,7 @@ class Trainer:
         bar.close()
         dt = time.perf_counter() - t0
         row = {key: v / max(k, 1) for key, v in sums.items()}
-        row.update(epoch=e + 1, step=self.step, lr=self.sched.get_last_lr()[0],
-                   patches_per_s=k * 2 * P / dt, epoch_s=dt)
+        row.update(epoch=e + 1, step=self.step, lr=self.sched.get_last_lr()[0], patches_per_s=k * 2 * P / dt, epoch_s=dt)
         return row
 
     def validate(self) -> dict:
@@ -301,8 +338,17 @@ class Trainer:
         desc, raw = self.model.forward_with_raw(x)
         self.model.train(was)
         lc, P = self.conf["loss"], len(pos)
-        out = total_loss(desc[:P], desc[P:], raw[:P], raw[P:], binary=self.model.binary_descriptor,
-                         gamma=lc["gamma"], margin=lc["margin"], alpha=lc["alpha"], sos_k=lc["sos_k"])
+        out = total_loss(
+            desc[:P],
+            desc[P:],
+            raw[:P],
+            raw[P:],
+            binary=self.model.binary_descriptor,
+            gamma=lc["gamma"],
+            margin=lc["margin"],
+            alpha=lc["alpha"],
+            sos_k=lc["sos_k"],
+        )
         return float(out["loss"])
 
     def _log(self, row: dict) -> None:
@@ -351,16 +397,19 @@ class Trainer:
         (self.run_dir / "config.yaml").write_text(yaml.safe_dump(self.conf, sort_keys=False))
         if self.init_report and self.progress and self.epoch == 0:
             r = self.init_report
-            print(f"warm start from {r['source']} ({r['path']}): {len(r['copied'])} tensors copied, "
-                  f"{len(r['kept'])} head tensors kept fresh, {r['tau_reset']} TLU thresholds set to −1")
+            print(
+                f"warm start from {r['source']} ({r['path']}): {len(r['copied'])} tensors copied, "
+                f"{len(r['kept'])} head tensors kept fresh, {r['tau_reset']} TLU thresholds set to −1"
+            )
         row = {}
         n = self.conf["train"]["epochs"]
         while self.epoch < n:
             row = self.train_epoch()
             t = time.perf_counter()
             v = self.validate()
-            row.update(val_fpr95=v["fpr95"], val_distinct=v["distinct"], val_bit_balance=v["bit_balance"],
-                       collapsed=v["collapsed"])
+            row.update(
+                val_fpr95=v["fpr95"], val_distinct=v["distinct"], val_bit_balance=v["bit_balance"], collapsed=v["collapsed"]
+            )
             row["val_loss"] = self.validation_loss()
             self.wall += row["epoch_s"] + (time.perf_counter() - t)
             row["wall_s"] = self.wall
@@ -371,20 +420,31 @@ class Trainer:
             self._log(row)
             _atomic_torch_save(self.state(), ck)
             if self.progress:
-                print(f"epoch {self.epoch}/{n}  loss {row['loss']:.4f}  val FPR95 {row['val_fpr95']:.2f}%  "
-                      f"distinct {row['val_distinct']:.3f}  {row['patches_per_s']:.0f} patches/s")
+                print(
+                    f"epoch {self.epoch}/{n}  loss {row['loss']:.4f}  val FPR95 {row['val_fpr95']:.2f}%  "
+                    f"distinct {row['val_distinct']:.3f}  {row['patches_per_s']:.0f} patches/s"
+                )
             if row["collapsed"]:
-                print(f"warning: epoch {self.epoch} collapsed: only {100 * row['val_distinct']:.1f} % of the "
-                      "validation descriptors are distinct (not kept as model.pt)")
+                print(
+                    f"warning: epoch {self.epoch} collapsed: only {100 * row['val_distinct']:.1f} % of the "
+                    "validation descriptors are distinct (not kept as model.pt)"
+                )
         return row
 
     def save_model(self, path) -> Path:
         c = self.conf
-        meta = {"epochs_done": self.epoch, "epochs": c["train"]["epochs"], "steps": self.step,
-                "train_patches": int(len(self.train_set)), "train_file": str(c["data"]["train"]),
-                "batch_pairs": c["train"]["batch_pairs"], "wall_s": round(self.wall, 1),
-                "best_val_fpr95": self.best, "machine": machine_description(),
-                "config": json.dumps(c, sort_keys=True)}
+        meta = {
+            "epochs_done": self.epoch,
+            "epochs": c["train"]["epochs"],
+            "steps": self.step,
+            "train_patches": int(len(self.train_set)),
+            "train_file": str(c["data"]["train"]),
+            "batch_pairs": c["train"]["batch_pairs"],
+            "wall_s": round(self.wall, 1),
+            "best_val_fpr95": self.best,
+            "machine": machine_description(),
+            "config": json.dumps(c, sort_keys=True),
+        }
         was = self.model.training
         m = self.model.to(memory_format=torch.contiguous_format)
         path = save_weights(m.eval(), path, meta=meta)

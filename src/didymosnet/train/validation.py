@@ -19,7 +19,7 @@ def describe(model, patches: np.ndarray, batch: int = 2048, device=None) -> np.n
     device = device or next(model.parameters()).device
     out = []
     for s in range(0, len(patches), batch):
-        x = prepare_patches(patches[s:s + batch]).to(device)
+        x = prepare_patches(patches[s : s + batch]).to(device)
         out.append(model(x).float().cpu().numpy())
     model.train(was)
     if not out:
@@ -58,7 +58,7 @@ def validate(model, get_patches, i, j, labels, device=None) -> dict:
     ``get_patches(idx)`` returns uint8 patches (len(idx), 32, 32)."""
     uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
     desc = describe(model, get_patches(uniq), device=device)
-    d = pair_distances(desc, inv[: len(i)], inv[len(i):])
+    d = pair_distances(desc, inv[: len(i)], inv[len(i) :])
     out = {"fpr95": 100.0 * fpr95(d, labels)}
     out.update(descriptor_health(desc, bool(getattr(model, "binary_descriptor", False))))
     return out
