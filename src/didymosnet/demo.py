@@ -180,6 +180,7 @@ def run_demo(
         files[0],
         panels,
         "OSIRIS-REx SamCam TAG frames (Bennu), mutual NN + F-RANSAC 5 px; red = RANSAC outlier (no ground truth)",
+        colors=128,
     )
     _, tlabel, tr = tracked
     plot_tracks(
@@ -237,6 +238,7 @@ def run_demo(
                 gpanels,
                 f"Rendered Bennu pair ({RENDER['size']} px, seed {RENDER['seed']}), "
                 "mutual NN; green = correct by ground truth (range map, 3 px)",
+                colors=128,
             )
     from .outputs import write_text
 
