@@ -94,7 +94,7 @@ def list_features() -> list[str]:
 
 
 def _unknown(name: str) -> UserError:
-    return UserError(f"unknown feature {name!r}; valid: {', '.join(list_features())} (or dog+MODEL, fast+MODEL)")
+    return UserError(f"unknown feature {name!r}; valid: {', '.join(list_features())} (or dog+MODEL, dog0+MODEL, fast+MODEL)")
 
 
 def check_features(names) -> None:

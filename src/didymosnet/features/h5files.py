@@ -165,7 +165,8 @@ def open_h5(path, mode="r"):
         raise UserError(f"file not found: {path}") from None
     except OSError as e:
         raise UserError(
-            f"cannot open HDF5 file {path} ({str(e).splitlines()[0][:120]}); delete it or pass a different --out"
+            f"cannot open HDF5 file {path} ({str(e).splitlines()[0][:120]})"
+            + ("; delete it or pass a different --out" if mode != "r" else "; not an intact HDF5 file")
         ) from None
 
 
