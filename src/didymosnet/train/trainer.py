@@ -192,16 +192,17 @@ class Trainer:
         A teacher with binary layers (DidymosNet) runs in the deploy engine (cosine ≥ 0.9999 to
         torch eval mode, tests/test_engine_equivalence.py; ~20× faster on CPU), others in torch."""
         dc = self.conf["distill"]
-        teacher = load_model(dc["teacher"], weights=resolve_weights_path(dc["weights"]))
-        if teacher.binary_descriptor:
-            raise UserError(f"distill.teacher must be a float-descriptor model, not {dc['teacher']!r}")
-        if teacher.spec.has_binary_layers:
-            from ..engine.export import to_engine
+        from ..models import get_spec
 
-            eng = to_engine(teacher, threads=max(1, torch.get_num_threads()))
-            fn = eng.describe
+        spec, w = get_spec(dc["teacher"]), resolve_weights_path(dc["weights"])
+        if spec.binary_descriptor:
+            raise UserError(f"distill.teacher must be a float-descriptor model, not {dc['teacher']!r}")
+        if spec.has_binary_layers:  # the deploy engine, through the one describer layer
+            from ..extractors import load_describer
+
+            fn = load_describer(dc["teacher"], w, "engine", threads=max(1, torch.get_num_threads()), cache=False).describe
         else:
-            teacher = teacher.to(self.device)
+            teacher = load_model(dc["teacher"], weights=w).to(self.device)
             fn = lambda p: describe(teacher, p, device=self.device)
         idx = np.arange(len(self.train_set))
         out = [
