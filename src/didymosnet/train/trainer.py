@@ -186,6 +186,22 @@ class Trainer:
         self.best = float("inf")
         self.wall = 0.0
 
+    def _paper_loss(self, desc, raw, P: int) -> dict:
+        """The paper's loss (triplet + SOS + L2, ``conf["loss"]``) of a batch whose first P rows are
+        anchors and next P rows their positives."""
+        lc = self.conf["loss"]
+        return total_loss(
+            desc[:P],
+            desc[P:],
+            raw[:P],
+            raw[P:],
+            binary=self.model.binary_descriptor,
+            gamma=lc["gamma"],
+            margin=lc["margin"],
+            alpha=lc["alpha"],
+            sos_k=lc["sos_k"],
+        )
+
     def _teacher_descriptors(self) -> torch.Tensor:
         """Unit descriptors (N_train, Dt) of the frozen teacher for every training patch (computed once).
 
@@ -269,7 +285,7 @@ class Trainer:
         return x
 
     def train_epoch(self) -> dict:
-        c, lc = self.conf["train"], self.conf["loss"]
+        c = self.conf["train"]
         e, n = self.epoch, c["epochs"]
         torch.manual_seed(c["seed"] * 100003 + e)
         self.model.train()
@@ -286,17 +302,7 @@ class Trainer:
                 break
             x = self._batch(ia, ib)
             desc, raw = self._forward(x)
-            out = total_loss(
-                desc[:P],
-                desc[P:],
-                raw[:P],
-                raw[P:],
-                binary=self.model.binary_descriptor,
-                gamma=lc["gamma"],
-                margin=lc["margin"],
-                alpha=lc["alpha"],
-                sos_k=lc["sos_k"],
-            )
+            out = self._paper_loss(desc, raw, P)
             if self.teacher_desc is not None:
                 t = self.teacher_desc[torch.from_numpy(np.concatenate([ia, ib])).to(self.device)]
                 out["distill"] = distillation_loss(desc, t, binary=self.model.binary_descriptor)
@@ -338,18 +344,8 @@ class Trainer:
         self.model.eval()
         desc, raw = self.model.forward_with_raw(x)
         self.model.train(was)
-        lc, P = self.conf["loss"], len(pos)
-        out = total_loss(
-            desc[:P],
-            desc[P:],
-            raw[:P],
-            raw[P:],
-            binary=self.model.binary_descriptor,
-            gamma=lc["gamma"],
-            margin=lc["margin"],
-            alpha=lc["alpha"],
-            sos_k=lc["sos_k"],
-        )
+        P = len(pos)
+        out = self._paper_loss(desc, raw, P)
         return float(out["loss"])
 
     def _log(self, row: dict) -> None:
