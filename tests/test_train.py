@@ -100,3 +100,31 @@ def test_bf16_only_where_the_cpu_has_it():
     assert use_bf16("auto", "cpu") is native  # emulated bf16 convolutions would be far slower than fp32
     with pytest.raises(UserError, match="bf16_binary must be true, false or auto"):
         use_bf16("yes", "cpu")
+
+
+@pytest.mark.parametrize("ede_from", [0.0, 0.5])
+def test_ede_from_starts_the_schedule_later(patch_file, tmp_path, ede_from):
+    from didymosnet.nn import EDEState, ede_schedule
+
+    tr = Trainer(
+        conf(patch_file, "didymosnet_pmp", epochs=4, max_steps_per_epoch=1, threads=1, ede_from=ede_from),
+        tmp_path / "r",
+        progress=False,
+    )
+    seen = []
+    for e in range(4):
+        tr.epoch = e
+        tr.train_epoch()
+        t = {float(m.t) for m in tr.model.modules() if isinstance(m, EDEState)}
+        assert len(t) == 1
+        seen.append(t.pop())
+    want = [ede_schedule(ede_from * 4 + (1 - ede_from) * e, 4)[1] for e in range(4)]
+    assert seen == pytest.approx(want, rel=1e-6)
+    assert seen[0] == pytest.approx(0.1 if ede_from == 0 else 1.0, rel=1e-6)  # t_min·(t_max/t_min)^f
+    assert all(a < b for a, b in zip(seen, seen[1:]))  # still sharpens every epoch
+
+
+@pytest.mark.parametrize("v", [-0.1, 1.0, "x"])
+def test_ede_from_range(v):
+    with pytest.raises(UserError, match="ede_from"):
+        resolve_config({"train": {"ede_from": v}})

@@ -27,8 +27,8 @@ T_MIN = 0.1
 T_MAX = 10.0
 
 
-def ede_schedule(epoch: int, n_epochs: int, t_min: float = T_MIN, t_max: float = T_MAX) -> tuple[float, float]:
-    """Return (k, t) of the EDE backward at epoch ``epoch`` of ``n_epochs``.
+def ede_schedule(epoch: float, n_epochs: int, t_min: float = T_MIN, t_max: float = T_MAX) -> tuple[float, float]:
+    """Return (k, t) of the EDE backward at epoch ``epoch`` (may be fractional) of ``n_epochs``.
 
     t = T_min·10^{(i/n)·log10(T_max/T_min)}, k = max(1/t, 1) (paper, Eq. for g_{t,k}).
     """
@@ -67,7 +67,7 @@ class EDEState(nn.Module):
         self.register_buffer("k", torch.tensor(k), persistent=False)
         self.register_buffer("t", torch.tensor(t), persistent=False)
 
-    def set_epoch(self, epoch: int, n_epochs: int) -> None:
+    def set_epoch(self, epoch: float, n_epochs: int) -> None:
         k, t = ede_schedule(epoch, n_epochs)
         self.k.fill_(k)
         self.t.fill_(t)

@@ -40,6 +40,9 @@ DEFAULTS: dict = {
         "bf16_binary": "auto",
         "compile": False,  # torch.compile the forward (≈2–3× on CPU, ~1 min to compile)
         "max_steps_per_epoch": None,  # budgeted runs: cap the steps of an epoch
+        # where the EDE (k, t) schedule starts, as a fraction of its course: 0 = the paper's soft start
+        # (t = 0.1); a fine-tuning run may start later so that its first gradients match a trained net's
+        "ede_from": 0.0,
     },
     "loss": {"margin": 1.2, "alpha": 2.0, "sos_k": 8, "gamma": 0.1},
     # Warm start (docs/training.md, "Binary nets"): copy every layer of a trained weights file
@@ -60,6 +63,7 @@ _RANGES = {
     ("train", "weight_decay"): (float, 0.0, True),
     ("train", "threads"): (int, 1, True),
     ("train", "max_steps_per_epoch"): (int, 1, True),
+    ("train", "ede_from"): (float, 0.0, True),
     ("data", "val_pairs"): (int, 1, True),
     ("data", "val_fraction"): (float, 0.0, False),
     ("data", "max_perspective"): (float, 0.0, False),
@@ -99,6 +103,8 @@ def _check_values(c: dict) -> None:
             raise UserError(
                 f"config data.weights must be {n} non-negative numbers (one per data.train file), not all 0; got {w!r}"
             )
+    if c["train"]["ede_from"] >= 1:
+        raise UserError(f"config train.ede_from must be < 1, got {c['train']['ede_from']!r}")
     if c["data"]["val_fraction"] >= 1:
         raise UserError(f"config data.val_fraction must be < 1, got {c['data']['val_fraction']!r}")
 

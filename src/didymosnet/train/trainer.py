@@ -306,7 +306,8 @@ class Trainer:
         e, n = self.epoch, c["epochs"]
         torch.manual_seed(c["seed"] * 100003 + e)
         self.model.train()
-        self.model.set_epoch(e, n)
+        f = float(c["ede_from"])  # schedule position f + (1 − f)·e/n of its course
+        self.model.set_epoch(f * n + (1.0 - f) * e, n)
         sums = {"loss": 0.0, "triplet": 0.0, "sos": 0.0, "l2": 0.0, "distill": 0.0}
         w_distill = float(self.conf["distill"]["weight"])
         t0 = time.perf_counter()
