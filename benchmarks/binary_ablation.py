@@ -40,13 +40,19 @@ def main(argv=None) -> int:
     ap.add_argument("--n-pairs", type=int, default=10000)
     ap.add_argument("--simhash-seeds", type=int, default=5)
     ap.add_argument("--extra", nargs="*", default=[], metavar="MODEL:LABEL=RUN_DIR", help="more runs, one row each")
+    ap.add_argument(
+        "--only-extra",
+        action="store_true",
+        help="score only the --extra rows (compare with an earlier run's JSON on the same files: same pairs)",
+    )
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "binary_ablation.json")
     a = ap.parse_args(argv)
     try:
-        models = {"sift": ep.load_patch_model("sift"), "didymosnet (float)": ep.load_patch_model("didymosnet")}
-        base = models["didymosnet (float)"]
-        models["didymosnet_pm (shipped)"] = ep.load_patch_model("didymosnet_pm")
-        models["didymosnet_pmp (shipped)"] = ep.load_patch_model("didymosnet_pmp")
+        models = {}
+        if not a.only_extra:
+            models = {"sift": ep.load_patch_model("sift"), "didymosnet (float)": ep.load_patch_model("didymosnet")}
+            models["didymosnet_pm (shipped)"] = ep.load_patch_model("didymosnet_pm")
+            models["didymosnet_pmp (shipped)"] = ep.load_patch_model("didymosnet_pmp")
         for v in [x for x in a.variants.split(",") if x]:
             for m in ("pm", "pmp"):
                 w = a.runs / f"{a.prefix}{m}_{v}" / "model.pt"
@@ -81,9 +87,11 @@ def main(argv=None) -> int:
                 rows.append({"file": str(path), "body": body, "detector": det, "model": name, "fpr95": f})
                 print(f"{body} {det} {name}: {f:.2f}", flush=True)
             sh = []
-            for s in range(a.simhash_seeds):
+            for s in range(a.simhash_seeds if "didymosnet (float)" in cache else 0):
                 b = ep.simhash(cache["didymosnet (float)"], seed=s)
                 sh.append(100 * fpr95(np.linalg.norm(b[ia] - b[ib], axis=1), lab))
+            if not sh:
+                continue
             rows.append(
                 {
                     "file": str(path),
@@ -95,7 +103,6 @@ def main(argv=None) -> int:
                 }
             )
             print(f"{body} {det} simhash: {np.mean(sh):.2f} ({min(sh):.2f}-{max(sh):.2f})", flush=True)
-    _ = base
     cols = sorted({(r["detector"], r["body"]) for r in rows})
     names = list(dict.fromkeys(r["model"] for r in rows))
     get = {(r["model"], r["detector"], r["body"]): r["fpr95"] for r in rows}
@@ -118,6 +125,8 @@ def main(argv=None) -> int:
         if not n.startswith("didymosnet_p"):
             continue
         for ref in ("sift", "simhash (float didymosnet)"):
+            if not all((ref, d, b) in get for d, b in cols):
+                continue
             md.append(
                 f"| {n} | {ref.split(' ')[0]} | " + " | ".join(f"{get[(n, d, b)] / get[(ref, d, b)]:.2f}" for d, b in cols) + " |"
             )

@@ -90,6 +90,9 @@ PRESETS: dict[str, Preset] = {
             # share grows by 2^1.5 per halving of size, capped at 10 % (assumed)
             bright_slope=1.5,
             bright_fraction_max=0.1,
+            # the rubble default caps candidates at 2 per cell (cost), which truncates the -2.9 power law
+            # from the 3rd octave down; 8 lets it run to the cm octaves (session 10: realism 84.0 -> 79.5 %)
+            max_per_cell=8,
         ),
         # w solved for geometric albedo 0.045 (Takir et al. 2015); theta_bar: Eros' 28 deg (assumed); b, c assumed
         photometry=dict(model="hapke", w=0.0582, b=0.25, c=0.6, theta_bar_deg=28.0, **_DARK_SURGE),
@@ -142,7 +145,10 @@ PRESETS: dict[str, Preset] = {
         # w 0.33, single-lobe g = -0.25, theta_bar 28 deg at 550 nm (Li et al. 2004); B0 solved for
         # geometric albedo 0.23 (Li et al. 2004) with h assumed
         photometry=dict(model="hapke", w=0.33, b=0.25, c=1.0, B0=1.389, h=0.0573, theta_bar_deg=28.0),
-        camera=dict(_CCD),  # NEAR MSI: 537 x 244 px, 12-bit (Hawkins et al. 1997)
+        # NEAR MSI: 537 x 244 px, 12-bit (Hawkins et al. 1997); its PSF was degraded by hydrazine
+        # contamination after the Dec 1998 burn (deblurred products: ISIS msi2isis docs; Murchie et al.
+        # 1999): sigma 1.2 px, chosen by the realism measure (1.2 vs 1.5 px, session 10)
+        camera=dict(_CCD, psf_sigma=1.2),
         campaign=_CRATERED_CAMPAIGN,
         sources=("Li et al. 2004", "Michikami & Hagermann 2021", "Chapman 2002", "Hawkins et al. 1997"),
     ),
