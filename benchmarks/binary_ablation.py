@@ -70,6 +70,8 @@ def main(argv=None) -> int:
                 print(f"no {w}: row left out", file=sys.stderr)
     except UserError as e:
         raise SystemExit(f"binary_ablation: {e}") from None
+    if not models:
+        raise SystemExit("binary_ablation: nothing to score (no --extra run has a model.pt)")
     rows = []
     for path in a.data:
         with PatchDataset(path) as ds:
