@@ -146,7 +146,7 @@ PRESETS: dict[str, Preset] = {
         # geometric albedo 0.23 (Li et al. 2004) with h assumed
         photometry=dict(model="hapke", w=0.33, b=0.25, c=1.0, B0=1.389, h=0.0573, theta_bar_deg=28.0),
         # NEAR MSI: 537 x 244 px, 12-bit (Hawkins et al. 1997); its PSF was degraded by hydrazine
-        # contamination after the Dec 1998 burn (deblurred products: ISIS msi2isis docs; Murchie et al.
+        # contamination after a failed burn (deblurred products: ISIS msi2isis docs; Murchie et al.
         # 1999): sigma 1.2 px, chosen by the realism measure (1.2 vs 1.5 px, session 10)
         camera=dict(_CCD, psf_sigma=1.2),
         campaign=_CRATERED_CAMPAIGN,
