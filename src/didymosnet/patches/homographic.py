@@ -24,7 +24,6 @@ docs/training.md) rather than training on it alone.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ import numpy as np
 from ..errors import UserError
 from .build import _map, patch_inside
 from .correspond import REASONS, _assign_nearest, _nearest, _scale_and_angle
-from .storage import FORMAT, FORMAT_VERSION, PatchWriter
+from .storage import PatchWriter
 from .grouping import build_tracks, scale_check_tracks
 
 VERSION = 1
@@ -494,24 +493,18 @@ def make_homographic_patches(
                 "seconds": round(seconds, 2),
                 "patches_per_second": round(w.n_patches / seconds, 1) if seconds > 0 else None,
             }
-            f.attrs.update(
-                format=FORMAT,
-                version=FORMAT_VERSION,
-                builder_version=VERSION,
+            w.finish(
                 source="homographic",
-                complete=True,
+                builder_version=VERSION,
                 detector=conf["detector"],
-                seed=conf["seed"],
-                config=json.dumps(conf, sort_keys=True),
-                scenes=json.dumps([n for n, _ in sources]),
-                bodies=json.dumps([body] * len(sources)),
-                scene_stats=json.dumps(per_source),
-                n_patches=w.n_patches,
-                n_images=w.n_images,
+                conf=conf,
+                scenes=[n for n, _ in sources],
+                bodies=[body] * len(sources),
+                scene_stats=per_source,
                 n_edges=int(len(res)),
                 track_offset=n_tracks,
-                stats=json.dumps(total),
-                build_seconds=seconds,
+                stats=total,
+                seconds=seconds,
             )
         os.replace(partial, out)
     except BaseException:

@@ -90,6 +90,42 @@ class PatchWriter:
     def n_images(self) -> int:
         return int(self.f["images/image_id"].shape[0])
 
+    def finish(
+        self,
+        *,
+        source: str,
+        builder_version: int,
+        detector: str,
+        conf: dict,
+        scenes: list,
+        bodies: list,
+        scene_stats: list,
+        n_edges: int,
+        track_offset: int,
+        stats: dict,
+        seconds: float,
+    ) -> None:
+        """Write the attributes of a complete file built in one pass (the real-image sources)."""
+        self.f.attrs.update(
+            format=FORMAT,
+            version=FORMAT_VERSION,
+            builder_version=builder_version,
+            source=source,
+            complete=True,
+            detector=detector,
+            seed=conf["seed"],
+            config=json.dumps(conf, sort_keys=True),
+            scenes=json.dumps(scenes),
+            bodies=json.dumps(bodies),
+            scene_stats=json.dumps(scene_stats),
+            n_patches=self.n_patches,
+            n_images=self.n_images,
+            n_edges=n_edges,
+            track_offset=track_offset,
+            stats=json.dumps(stats),
+            build_seconds=seconds,
+        )
+
     def truncate(self, n_patches: int, n_images: int, n_edges: int) -> None:
         """Cut every dataset back to the given lengths (undo a half-written scene)."""
         self.f["patches"].resize(n_patches, axis=0)

@@ -24,7 +24,6 @@ feature already matches (measure it: ``benchmarks/sfm_bias.py``). Never cut fram
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 import time
@@ -35,7 +34,7 @@ import numpy as np
 from ..defaults import MAX_SIDE
 from ..errors import UserError, optional_import
 from ..patches.grouping import scale_check_tracks
-from ..patches.storage import FORMAT, FORMAT_VERSION, PatchWriter
+from ..patches.storage import PatchWriter
 
 VERSION = 1
 
@@ -301,24 +300,18 @@ def make_sfm_patches(
                 "sfm_mean_inliers": round(mstats["mean_inliers"], 1),
                 "seconds": round(seconds, 2),
             }
-            f.attrs.update(
-                format=FORMAT,
-                version=FORMAT_VERSION,
-                builder_version=VERSION,
+            w.finish(
                 source="sfm",
-                complete=True,
+                builder_version=VERSION,
                 detector=detector,
-                seed=conf["seed"],
-                config=json.dumps(conf, sort_keys=True),
-                scenes=json.dumps([f"sfm:{inputs if isinstance(inputs, str) else list(map(str, inputs))}#{frames or 'all'}"]),
-                bodies=json.dumps([body]),
-                scene_stats=json.dumps([total]),
-                n_patches=w.n_patches,
-                n_images=w.n_images,
+                conf=conf,
+                scenes=[f"sfm:{inputs if isinstance(inputs, str) else list(map(str, inputs))}#{frames or 'all'}"],
+                bodies=[body],
+                scene_stats=[total],
                 n_edges=int(len(ea)),
                 track_offset=total["tracks"],
-                stats=json.dumps(total),
-                build_seconds=seconds,
+                stats=total,
+                seconds=seconds,
             )
         os.replace(partial, out)
     except BaseException:
