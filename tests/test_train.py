@@ -128,3 +128,25 @@ def test_ede_from_starts_the_schedule_later(patch_file, tmp_path, ede_from):
 def test_ede_from_range(v):
     with pytest.raises(UserError, match="ede_from"):
         resolve_config({"train": {"ede_from": v}})
+
+
+def test_stop_after_follows_the_first_epochs_of_the_longer_schedule(patch_file, tmp_path):
+    # stop_after: 1 of a 3-epoch schedule trains exactly the first epoch of the 3-epoch run
+    # (same lr decay, same weights), and no more
+    kw = dict(epochs=3, max_steps_per_epoch=2, threads=1)
+    full = Trainer(conf(patch_file, "didymosnet", **kw), tmp_path / "a", progress=False)
+    full.train_epoch()
+    short = Trainer(conf(patch_file, "didymosnet", stop_after=1, **kw), tmp_path / "b", progress=False)
+    short.fit()
+    rows = (tmp_path / "b/metrics.jsonl").read_text().splitlines()
+    assert len(rows) == 1 and short.epoch == 1
+    assert json.loads(rows[0])["lr"] == pytest.approx(full.opt.param_groups[0]["lr"])
+    assert json.loads(rows[0])["lr"] > 0  # the 3-epoch decay, not a 1-epoch one that ends at 0
+    for k, v in full.model.state_dict().items():
+        assert torch.equal(v, short.model.state_dict()[k]), k
+
+
+@pytest.mark.parametrize("v", [0, 4, 1.5])
+def test_stop_after_range(v):
+    with pytest.raises(UserError, match="stop_after"):
+        resolve_config({"train": {"epochs": 3, "stop_after": v}})

@@ -43,6 +43,9 @@ DEFAULTS: dict = {
         # where the EDE (k, t) schedule starts, as a fraction of its course: 0 = the paper's soft start
         # (t = 0.1); a fine-tuning run may start later so that its first gradients match a trained net's
         "ede_from": 0.0,
+        # stop after this many epochs of the `epochs`-long lr / EDE schedule (None: run all of it); a
+        # short run then follows exactly the first epochs of a longer one (leave-one-body-out runs)
+        "stop_after": None,
     },
     "loss": {"margin": 1.2, "alpha": 2.0, "sos_k": 8, "gamma": 0.1},
     # Warm start (docs/training.md, "Binary nets"): copy every layer of a trained weights file
@@ -64,6 +67,7 @@ _RANGES = {
     ("train", "threads"): (int, 1, True),
     ("train", "max_steps_per_epoch"): (int, 1, True),
     ("train", "ede_from"): (float, 0.0, True),
+    ("train", "stop_after"): (int, 1, True),
     ("data", "val_pairs"): (int, 1, True),
     ("data", "val_fraction"): (float, 0.0, False),
     ("data", "max_perspective"): (float, 0.0, False),
@@ -105,6 +109,9 @@ def _check_values(c: dict) -> None:
             )
     if c["train"]["ede_from"] >= 1:
         raise UserError(f"config train.ede_from must be < 1, got {c['train']['ede_from']!r}")
+    sa = c["train"]["stop_after"]
+    if sa is not None and sa > c["train"]["epochs"]:
+        raise UserError(f"config train.stop_after must be ≤ train.epochs ({c['train']['epochs']}), got {sa!r}")
     if c["data"]["val_fraction"] >= 1:
         raise UserError(f"config data.val_fraction must be < 1, got {c['data']['val_fraction']!r}")
 

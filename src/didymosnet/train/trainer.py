@@ -418,7 +418,8 @@ class Trainer:
             )
         row = {}
         n = self.conf["train"]["epochs"]
-        while self.epoch < n:
+        last = self.conf["train"]["stop_after"] or n
+        while self.epoch < last:
             row = self.train_epoch()
             t = time.perf_counter()
             v = self.validate()
