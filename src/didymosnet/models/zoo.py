@@ -20,6 +20,7 @@ none); with FRN's learned per-channel ε this reproduces the paper's model sizes
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -305,3 +306,36 @@ def load_model(name: str, pretrained: bool = False, weights=None, device=None) -
     if device is not None:
         model = model.to(device)
     return model.eval()
+
+
+def interpolate_weights(a, b, alpha: float, out) -> Path:
+    """Write the weight-space interpolation (1 − alpha)·A + alpha·B of two weights files of one model.
+
+    WiSE-FT (Wortsman et al., CVPR 2022): between a net and its fine-tuned copy, the interpolated
+    weights keep most of the fine-tuning gain on the new data and more of the start net's accuracy
+    on the old. Floating-point tensors are interpolated; integer buffers are copied from B.
+    ``alpha`` in [0, 1]; ``out`` is written atomically with both sources' checksums in its metadata.
+    Raises UserError for files of different models or shapes."""
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0.0 <= alpha <= 1.0:
+        raise UserError(f"interpolation alpha must be a number in [0, 1], got {alpha!r}")
+    pa, pb = resolve_weights_path(a), resolve_weights_path(b)
+    ba, bb = read_weights(pa), read_weights(pb)
+    if ba["model"] != bb["model"]:
+        raise UserError(f"cannot interpolate {ba['model']!r} weights ({pa}) with {bb['model']!r} weights ({pb})")
+    sa, sb = ba["state_dict"], bb["state_dict"]
+    if sa.keys() != sb.keys():
+        raise UserError(f"{pa} and {pb} hold different tensors: {sorted(set(sa) ^ set(sb))[:3]}")
+    state = {}
+    for k, vb in sb.items():
+        va = sa[k]
+        if va.shape != vb.shape:
+            raise UserError(f"layer {k}: shape {tuple(va.shape)} in {pa} but {tuple(vb.shape)} in {pb}")
+        state[k] = torch.lerp(va.float(), vb.float(), float(alpha)) if vb.is_floating_point() else vb.clone()
+    model = build_model(ba["model"])
+    model.load_state_dict(state, strict=True)
+    meta = {
+        "interpolated": {"a": str(pa), "b": str(pb), "alpha": float(alpha), "a_checksum": ba["checksum"], "b_checksum": bb["checksum"]},
+        "a_meta": json.dumps(ba.get("meta", {}), sort_keys=True, default=str),
+        "b_meta": json.dumps(bb.get("meta", {}), sort_keys=True, default=str),
+    }
+    return save_weights(model.eval(), out, meta=meta)

@@ -87,7 +87,8 @@ def _boulder_albedo(h2, al_bo, k):
     """Albedo factor of one boulder of octave ``k`` from its hash: uniform in [al_bo[0], al_bo[1]] when
     the log spread al_bo[2] is 0, else exp(al_bo[2]·N(0, 1)); a share of boulders ("bright clasts")
     is brighter by a factor uniform in [al_bo[4], al_bo[5]]: al_bo[3] in octave 0, times
-    2^(al_bo[6]·k) (bright clasts with a steeper size-frequency slope), at most al_bo[7]."""
+    2^(al_bo[6]·k) (bright clasts with a steeper size-frequency slope), at most al_bo[7]. The shape
+    entries follow: al_bo[8] facets, al_bo[9] their lowest cut, al_bo[10] texture (SurfaceDetail)."""
     if al_bo[2] > 0.0:
         h3 = _mix(h2 ^ _K3)
         u1 = max(_u16(h3, 0), 1e-6)
@@ -259,18 +260,45 @@ def _height(
                 q2 = dx * dx + dy * dy + dz * dz
                 if q2 >= 1.0:
                     continue
+                # half of d(q2)/d(dx, dy, dz): the ellipsoid's, or the cutting facet's
+                hx, hy, hz = dx, dy, dz
+                nf = np.int64(al_bo[8])
+                if nf > 0:  # angular blocks: the ellipsoid cut by nf random planes at t in [cut, 1]
+                    qm = math.sqrt(q2)
+                    for i in range(nf):
+                        hf = _mix(h2 + np.uint64(i + 1) * _K3)
+                        fz = 2.0 * _u16(hf, 0) - 1.0
+                        fp = 2.0 * math.pi * _u16(hf, 1)
+                        fr = math.sqrt(max(0.0, 1.0 - fz * fz))
+                        ft = al_bo[9] + (1.0 - al_bo[9]) * _u16(hf, 2)
+                        fx, fy, fz = fr * math.cos(fp) / ft, fr * math.sin(fp) / ft, fz / ft
+                        qf = dx * fx + dy * fy + dz * fz
+                        if qf > qm:
+                            qm = qf
+                            hx, hy, hz = qm * fx, qm * fy, qm * fz
+                    if qm >= 1.0:
+                        continue
+                    q2 = qm * qm
                 H = bo_h[k] * r * c
                 base = max(1.0 - q2, 1e-3)
                 # lumpy, angular blocks: the dome is modulated by value noise in the boulder's frame
                 nv, nx, ny, nz = _vnoise(ox * 3.0 / r + 17.0 * _u16(h2, 3), oy * 3.0 / r, oz * 3.0 / r, h2)
                 mod = 1.0 + _BN * nv
+                tex = al_bo[10]
+                if tex > 0.0:  # fine texture of the block's surface: one more octave, 3x finer
+                    tv, tx, ty, tz = _vnoise(ox * 9.0 / r, oy * 9.0 / r + 29.0 * _u16(h2, 3), oz * 9.0 / r, h2 ^ _K1)
+                    mod += tex * tv
                 bb = base**_BX
                 hv = H * bb * mod
                 if hv > bmax:
                     bmax = hv
                     w1 = -2.0 * _BX * H * bb / base * mod  # d(H base^BX)/d(q2) * dq2/dp factor
                     w2 = H * bb * _BN * 3.0 / r
-                    bgx, bgy, bgz = _rot_t(R, k, w1 * dx / sx + w2 * nx, w1 * dy / sy + w2 * ny, w1 * dz / sz + w2 * nz, wk / c)
+                    ux, uy, uz = w1 * hx / sx + w2 * nx, w1 * hy / sy + w2 * ny, w1 * hz / sz + w2 * nz
+                    if tex > 0.0:
+                        w3 = H * bb * tex * 9.0 / r
+                        ux, uy, uz = ux + w3 * tx, uy + w3 * ty, uz + w3 * tz
+                    bgx, bgy, bgz = _rot_t(R, k, ux, uy, uz, wk / c)
                     balb = _boulder_albedo(h2, al_bo, k)
     h += bmax
     gx += bgx
@@ -328,6 +356,9 @@ class SurfaceDetail:
     bright_slope: float = 0.0  # > 0: their share grows by 2^bright_slope per (halving) octave: SFD slope excess
     bright_fraction_max: float = 1.0  # cap on that share
     max_per_cell: int = 3  # cap on candidates per cell (cost)
+    boulder_facets: int = 0  # > 0: angular blocks, each ellipsoid cut by this many random planes; 0: smooth domes
+    boulder_facet_cut: float = 0.6  # the planes' distances from the centre, uniform in [cut, 1] (ellipsoid radii)
+    boulder_texture: float = 0.0  # > 0: relative amplitude of a finer lumpiness octave on every boulder
     tables: dict = field(default=None, repr=False)
 
     @classmethod
@@ -413,6 +444,9 @@ class SurfaceDetail:
                     *self.bright_factor,
                     self.bright_slope,
                     self.bright_fraction_max,
+                    self.boulder_facets,
+                    self.boulder_facet_cut,
+                    self.boulder_texture,
                 ],
                 np.float64,
             ),
