@@ -334,7 +334,13 @@ def interpolate_weights(a, b, alpha: float, out) -> Path:
     model = build_model(ba["model"])
     model.load_state_dict(state, strict=True)
     meta = {
-        "interpolated": {"a": str(pa), "b": str(pb), "alpha": float(alpha), "a_checksum": ba["checksum"], "b_checksum": bb["checksum"]},
+        "interpolated": {
+            "a": str(pa),
+            "b": str(pb),
+            "alpha": float(alpha),
+            "a_checksum": ba["checksum"],
+            "b_checksum": bb["checksum"],
+        },
         "a_meta": json.dumps(ba.get("meta", {}), sort_keys=True, default=str),
         "b_meta": json.dumps(bb.get("meta", {}), sort_keys=True, default=str),
     }
