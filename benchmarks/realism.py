@@ -1,13 +1,15 @@
 """Realism of the renders against the bundled real frames: a domain classifier on keypoint patches.
 
     python benchmarks/realism.py [--images 16] [--size 384] [--seed 0] [--presets legacy,auto]
-                                 [--scenes BODY=DIR ...]
+                                 [--scenes BODY=DIR ...] [--geometry preset|matched]
                                  [--out benchmarks/results/realism.json] [--figure docs/figures/realism.png]
 
 Real: Bennu = the 42 OSIRIS-REx SamCam TAG frames (arm masked; ``didymosnet data tag_gif``), Eros =
 the 2 NEAR MSI frames. Rendered: ``--images`` images of each body rendered now with each render preset of
 ``--presets`` (``legacy`` = the standard datasets' renderer, ``auto`` = the body's preset; seed
 ``--seed``), or existing scene folders (``--scenes bennu=DIR``, instead of the first preset).
+``--geometry matched`` renders every preset at the real frames' documented GSD and phase angle
+(``REAL_GEOMETRY``) instead of its own campaign, so that the measure compares renderers, not campaigns.
 Measure (:mod:`didymosnet.eval.realism`): held-out accuracy of a logistic-regression domain
 classifier on 18 statistics of the 32×32 SIFT patches (50 % = indistinguishable), and which
 statistics differ most. The figure puts real and rendered frames, patches and radial power
@@ -43,7 +45,50 @@ def real_images(body: str):
     raise SystemExit(f"no bundled real frames of {body}")
 
 
-def rendered_images(body: str, scene_dir, n: int, size: int, seed: int, work: Path, preset: str = "legacy"):
+# The bundled real frames' imaging geometry (their sources): ground sample distance per pixel of the
+# frame as read (m), Sun phase angle (deg), and whether the frames look at one site from a descent.
+#   Bennu: the 42 SamCam frames of the Matchpoint rehearsal, 128 m down to 44 m above Nightingale
+#     (asteroidmission.org caption; src/didymosnet/data/orex_tag_sequence/SOURCES.md), SamCam's
+#     20.8 deg field over the 400 px frames: 4.0-11.8 cm/px; phase not published with them: the
+#     preset's descent range 25-70 deg (assumed).
+#   Eros: the 2 NEAR MSI frames' labels (src/didymosnet/data/near_msi_eros/SOURCES.md): 35-58 and
+#     3.5-5.9 m/px, phase 96.5 and 98.9 deg.
+REAL_GEOMETRY = {
+    "bennu": [dict(gsd_m=(0.040, 0.118), phase_deg=(25.0, 70.0), site=True, cone_deg=25.0)],
+    "eros": [dict(gsd_m=(35.0, 58.0), phase_deg=(95.0, 100.0)), dict(gsd_m=(3.5, 5.9), phase_deg=(95.0, 100.0))],
+}
+
+
+def matched_campaign(body: str, size: int, fov_deg: float = 20.0) -> tuple:
+    """Campaign phases whose renders have the real frames' GSD and phase (``REAL_GEOMETRY``): altitude in
+    body radii = GSD · size / (2 tan(fov / 2)) / radius (nadir view)."""
+    import math
+
+    from didymosnet.scenes.shapes import load_shape
+    from didymosnet.scenes.viewpoints import Phase
+
+    if body not in REAL_GEOMETRY:
+        raise SystemExit(f"realism: no documented real-frame geometry for {body}")
+    radius_m = load_shape(body).radius * 1000.0  # shape models are in km
+    per_m = size / (2.0 * math.tan(math.radians(fov_deg) / 2.0)) / radius_m
+    geo = REAL_GEOMETRY[body]
+    return tuple(
+        Phase(
+            f"real {i}",
+            1.0 / len(geo),
+            (g["gsd_m"][0] * per_m, g["gsd_m"][1] * per_m),
+            g["phase_deg"],
+            g.get("site", False),
+            g.get("cone_deg", 0.0),
+        )
+        for i, g in enumerate(geo)
+    )
+
+
+def rendered_images(
+    body: str, scene_dir, n: int, size: int, seed: int, work: Path, preset: str = "legacy", campaign: tuple | None = None
+):
+    """``n`` renders of ``body`` with ``preset`` (or an existing scene); ``campaign`` replaces the preset's."""
     from didymosnet.features.io import to_uint8
     from didymosnet.scenes import load_scene
     from didymosnet.scenes.presets import preset_conf
@@ -51,7 +96,8 @@ def rendered_images(body: str, scene_dir, n: int, size: int, seed: int, work: Pa
 
     if scene_dir is None:
         scene_dir = work / f"{body}_{preset}"
-        render_scene(body, scene_dir, n, seed=seed, conf=preset_conf(preset, body, size=size), progress=False)
+        conf = preset_conf(preset, body, size=size, campaign=campaign)
+        render_scene(body, scene_dir, n, seed=seed, conf=conf, progress=False)
     sc = load_scene(scene_dir)
     ids = list(sc.image_ids)[:n]
     return [to_uint8(sc.load_image(i)) for i in ids], [sc.load_mask(i).astype(np.uint8) * 255 for i in ids], str(scene_dir)
@@ -126,6 +172,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--presets", default="legacy,auto", help="render presets to compare (docs/scenes.md)")
     ap.add_argument("--scenes", nargs="*", default=[], metavar="BODY=DIR", help="use existing scenes instead")
+    ap.add_argument(
+        "--geometry",
+        choices=("preset", "matched"),
+        default="preset",
+        help="preset: each preset's own campaign (sessions 9-10); matched: every preset rendered at the real "
+        "frames' GSD and phase (REAL_GEOMETRY), so only the renderer differs",
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "realism.json")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "realism.png")
     a = ap.parse_args(argv)
@@ -138,7 +191,8 @@ def main(argv=None) -> int:
             data[b] = {"real": real, "real_patches": pr, "rend": {}, "rend_patches": {}, "accuracy": {}}
             for k, preset in enumerate([x for x in a.presets.split(",") if x]):
                 scene = given.get(b) if k == 0 else None
-                rend, emask, esrc = rendered_images(b, scene, a.images, a.size, a.seed, Path(td), preset)
+                camp = matched_campaign(b, a.size) if a.geometry == "matched" else None
+                rend, emask, esrc = rendered_images(b, scene, a.images, a.size, a.seed, Path(td), preset, camp)
                 pe = keypoint_patches(rend, 600, emask)
                 g = domain_gap(pr, pe, seed=a.seed)
                 top = sorted(g["smd_rendered_minus_real"].items(), key=lambda kv: -abs(kv[1]))[:5]
@@ -146,6 +200,7 @@ def main(argv=None) -> int:
                     {
                         "body": b,
                         "preset": preset,
+                        "geometry": a.geometry,
                         "real": rsrc,
                         "rendered": esrc,
                         "real_patches": len(pr),

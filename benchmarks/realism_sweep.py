@@ -3,7 +3,7 @@
     python benchmarks/realism_sweep.py BODY N_IMAGES VARIANTS_JSON
 
 ``VARIANTS_JSON``: ``{"name": {"detail": {...}, "camera": {...}, "render": {...},
-"campaign": [[name, weight, [alt_lo, alt_hi], [phase_lo, phase_hi], site?, cone_deg?], ...]}, ...}``,
+"campaign": [[name, weight, [alt_lo, alt_hi], [phase_lo, phase_hi], site?, cone_deg?], ...] or "matched"}, ...}``,
 each on top of the body's preset (docs/scenes.md, "Presets"). Renders ``N_IMAGES`` at 384 px, seed 0,
 and prints the accuracy (50 % = indistinguishable) and the five largest standardised differences
 (:func:`didymosnet.eval.realism.domain_gap`, the measure of ``benchmarks/realism.py``). Example (session 10):
@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from realism import real_images, rendered_images  # noqa: E402
+from realism import matched_campaign, real_images, rendered_images  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,7 +38,9 @@ def main(argv=None) -> int:
     for name, ov in variants.items():
         t = time.time()
         camp = base.campaign
-        if "campaign" in ov:
+        if ov.get("campaign") == "matched":  # the real frames' GSD and phase (realism.REAL_GEOMETRY)
+            camp = matched_campaign(body, 384)
+        elif "campaign" in ov:
             camp = tuple(Phase(p[0], p[1], tuple(p[2]), tuple(p[3]), *p[4:]) for p in ov["campaign"])
         P.PRESETS[name] = P.Preset(
             name,

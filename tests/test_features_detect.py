@@ -103,3 +103,16 @@ def test_dog_from_octave_0_in_input_pixels():
     assert t0.scale.min() > 0.9 * t1.scale[t1.octave >= 0].min()
     with pytest.raises(ValueError):
         detect_sift(img, 10, first_octave=1)
+
+
+def test_dog_auto_octave_falls_back_to_the_full_pyramid():
+    """first_octave="auto" (the doga detector): octave 0's keypoints when they are enough, else
+    exactly the full pyramid's, and always the full pyramid when every keypoint is asked for."""
+    tex = _texture(256)
+    n0 = len(detect_sift(tex, 0, first_octave=0))
+    few, many = max(1, n0 // 2), n0 + 50
+    a, b = detect_sift(tex, few, first_octave="auto"), detect_sift(tex, few, first_octave=0)
+    assert np.array_equal(a.xy, b.xy) and a.octave.min() >= 0
+    a, b = detect_sift(tex, many, first_octave="auto"), detect_sift(tex, many)
+    assert np.array_equal(a.xy, b.xy) and np.array_equal(a.scale, b.scale)
+    assert np.array_equal(detect_sift(tex, 0, first_octave="auto").xy, detect_sift(tex, 0).xy)

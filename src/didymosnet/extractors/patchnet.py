@@ -12,7 +12,13 @@ from .describer import load_describer
 
 #: name prefix → (features.detect detector, its options). ``dog0``: DoG from the image's own
 #: resolution (no 2× upsampled octave; about 4× faster detection, other keypoints: docs/engine.md).
-DETECTORS = {"dog": ("sift", {}), "dog0": ("sift", {"first_octave": 0}), "fast": ("fast", {})}
+#: ``doga``: octave 0 where it finds the requested count, else the full pyramid (``first_octave="auto"``).
+DETECTORS = {
+    "dog": ("sift", {}),
+    "dog0": ("sift", {"first_octave": 0}),
+    "doga": ("sift", {"first_octave": "auto"}),
+    "fast": ("fast", {}),
+}
 
 
 class PatchNet(Extractor):

@@ -129,7 +129,7 @@ def _check(img: np.ndarray) -> np.ndarray:
 
 
 def detect_sift(
-    img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None, first_octave: int = -1, **sift_params
+    img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None, first_octave: int | str = -1, **sift_params
 ) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
 
@@ -144,10 +144,18 @@ def detect_sift(
     ``first_octave``: −1 (OpenCV, the paper) builds the pyramid from the image upsampled 2×;
     0 starts at the image's own resolution (the scales of octaves ≥ 0 only, about 4× less
     work: OpenCV has no such option, so the image is halved (INTER_AREA), OpenCV upsamples it
-    back, and keypoints, scales and octaves are mapped to the input's pixels).
+    back, and keypoints, scales and octaves are mapped to the input's pixels). ``"auto"``: octave 0
+    when it alone finds ``n_features`` keypoints (large frames), else the full pyramid (exactly −1's
+    keypoints); with ``n_features`` 0 always −1.
     """
     import cv2
 
+    if first_octave == "auto":
+        if n_features > 0:
+            kp = detect_sift(img, n_features, mask, 0, **sift_params)
+            if len(kp) >= n_features:
+                return kp
+        return detect_sift(img, n_features, mask, -1, **sift_params)
     img = _check(img)
     sift_params.setdefault("enable_precise_upscale", True)
     sift = cv2.SIFT_create(nfeatures=int(n_features), **sift_params)

@@ -93,6 +93,11 @@ PRESETS: dict[str, Preset] = {
             # the rubble default caps candidates at 2 per cell (cost), which truncates the -2.9 power law
             # from the 3rd octave down; 8 lets it run to the cm octaves (session 10: realism 84.0 -> 79.5 %)
             max_per_cell=8,
+            # angular blocks with rough faces ("many fractured boulders": Walsh et al. 2019, Nat. Geosci.
+            # 12, 242): ellipsoids cut by 7 random planes (assumed), one finer lumpiness octave at 0.3
+            # (session 11 sweep at the TAG frames' geometry: 77.8 -> 74.3 %; texture 0.5: 81.6 %)
+            boulder_facets=7,
+            boulder_texture=0.3,
         ),
         # w solved for geometric albedo 0.045 (Takir et al. 2015); theta_bar: Eros' 28 deg (assumed); b, c assumed
         photometry=dict(model="hapke", w=0.0582, b=0.25, c=0.6, theta_bar_deg=28.0, **_DARK_SURGE),
@@ -108,6 +113,7 @@ PRESETS: dict[str, Preset] = {
             "Daly et al. 2020",
             "Golish et al. 2021",
             "Takir et al. 2015",
+            "Walsh et al. 2019",
         ),
     ),
     "itokawa": Preset(
