@@ -1,0 +1,27 @@
+# Sim-to-real ablation (issue #16; session 11), run B (the control of bennu_auto_didymosnet.yaml):
+# the same recipe on new legacy-renderer Bennu renders (seed 2 as run A: new views, never trained on).
+# FAST and SIFT patches half and half; only the renderer differs from run A.
+# The recipe is v2's first epoch (universal_didymosnet_v2.yaml: lr 0.002, 4-epoch schedule, stop
+# after 1 = 60 steps, the EDE schedule continued from 0.9).
+# Data (outside the repo):
+#   OUT=/work/data/bennu_legacy2 BODIES=bennu PRESET=legacy SEED=2 MAX_CHUNKS=1 TARGET=9999999 \
+#     DETECTOR=sift|fast scripts/build_standard_datasets.sh
+model: didymosnet
+data:
+  train: [/work/data/bennu_legacy2/bennu_sift.h5, /work/data/bennu_legacy2/bennu_fast.h5]
+  weights: [0.5, 0.5]
+  val_fraction: 0.05
+  val_pairs: 2000
+  max_perspective: 60
+init:
+  weights: pretrained:didymosnet
+train:
+  epochs: 4
+  stop_after: 1
+  max_steps_per_epoch: 60
+  batch_pairs: 512
+  lr: 0.002
+  seed: 0
+  threads: 1
+  compile: true
+  ede_from: 0.9
