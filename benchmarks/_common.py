@@ -14,3 +14,10 @@ def write_json(path: Path, res: dict) -> None:
     tmp.write_text(json.dumps(res, indent=1))
     tmp.replace(path)
     print(f"wrote {path}")
+
+
+def write_results(path: Path, res: dict, md_lines: list[str]) -> None:
+    """``res`` as JSON at ``path`` (atomically) and the Markdown table ``md_lines`` next to it (.md), and print it."""
+    write_json(path, res)
+    Path(path).with_suffix(".md").write_text("\n".join(md_lines) + "\n")
+    print("\n".join(md_lines))

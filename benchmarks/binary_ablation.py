@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import write_json  # noqa: E402
+from _common import write_results  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -138,9 +138,7 @@ def main(argv=None) -> int:
         "machine": machine_description(),
         "command": "python benchmarks/binary_ablation.py " + " ".join(argv or sys.argv[1:]),
     }
-    write_json(a.out, res)
-    a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    write_results(a.out, res, md)
     return 0
 
 

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import write_json  # noqa: E402
+from _common import write_results  # noqa: E402
 
 
 def _same_tree(a: Path, b: Path) -> bool:
@@ -139,9 +139,7 @@ def main(argv=None) -> int:
         "machine": machine_description(),
         "command": "python benchmarks/cluster_scaling.py " + " ".join(argv if argv is not None else sys.argv[1:]),
     }
-    write_json(a.out, res)
-    a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    write_results(a.out, res, md)
     return 0
 
 

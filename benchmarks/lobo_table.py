@@ -21,10 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import write_json  # noqa: E402
+from _common import write_results  # noqa: E402
 
 
 def _weights(p: str | Path) -> Path:
@@ -36,7 +34,6 @@ def main(argv=None) -> int:
     from didymosnet.errors import UserError
     from didymosnet.eval import patches as ep
     from didymosnet.machine import machine_description
-    from didymosnet.metrics import fpr95
     from didymosnet.models import interpolate_weights
     from didymosnet.patches import PatchDataset
 
@@ -75,20 +72,14 @@ def main(argv=None) -> int:
                 path = a.heldout / f"{b}_{det}.h5"
                 if not path.is_file():
                     raise SystemExit(f"lobo_table: no held-out file {path}")
-                with PatchDataset(path) as ds:
-                    i, j, lab, _ = ep.eval_pairs(ds, a.n_pairs, 0)
-                    uniq, inv = np.unique(np.concatenate([i, j]), return_inverse=True)
-                    patches = ds[uniq]
-                ia, ib = inv[: len(i)], inv[len(i) :]
                 use = {"shipped (Bennu only)": shipped} | {
                     k: m for k, m in models.items() if k.startswith("all") or k.startswith(f"without {b}")
                 }
-                for name, m in use.items():
-                    d = np.asarray(m.describe(patches), np.float32)
-                    f = 100 * fpr95(np.linalg.norm(d[ia] - d[ib], axis=1), lab)
-                    kind = name.replace(f"without {b}", "without X")
-                    rows.append({"body": b, "detector": det, "model": kind, "fpr95": f})
-                    print(f"{b} {det} {name}: {f:.2f}", flush=True)
+                with PatchDataset(path) as ds:
+                    for name, m in use.items():
+                        f = ep.evaluate_dataset(ds, m, a.n_pairs, 0)["fpr95"]
+                        rows.append({"body": b, "detector": det, "model": name.replace(f"without {b}", "without X"), "fpr95": f})
+                        print(f"{b} {det} {name}: {f:.2f}", flush=True)
     cols = [(b, d) for b in bodies for d in ("fast", "sift")]
     names = list(dict.fromkeys(r["model"] for r in rows))
     get = {(r["model"], r["body"], r["detector"]): r["fpr95"] for r in rows}
@@ -106,9 +97,7 @@ def main(argv=None) -> int:
         "machine": machine_description(),
         "command": "python benchmarks/lobo_table.py " + " ".join(argv or sys.argv[1:]),
     }
-    write_json(a.out, res)
-    a.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    write_results(a.out, res, md)
     return 0
 
 

@@ -162,3 +162,32 @@ def test_weights_half_round_trip(tmp_path):
         assert w.dtype == v.dtype
         if v.is_floating_point():
             assert torch.equal(w, v.half().to(v.dtype)), k
+
+
+def test_interpolate_weights(tmp_path):
+    from didymosnet.models import interpolate_weights
+
+    torch.manual_seed(0)
+    a, b = build_model("didymosnet"), build_model("didymosnet")
+    with torch.no_grad():
+        for p in b.parameters():
+            p.add_(torch.randn_like(p))
+    pa, pb = save_weights(a, tmp_path / "a.pt"), save_weights(b, tmp_path / "b.pt")
+    sa, sb = a.state_dict(), b.state_dict()
+    for alpha in (0.0, 0.25, 1.0):
+        m = build_model("didymosnet")
+        meta = load_weights(m, interpolate_weights(pa, pb, alpha, tmp_path / f"w{alpha}.pt"))
+        assert meta["interpolated"]["alpha"] == alpha
+        for k, v in m.state_dict().items():
+            want = sa[k] + alpha * (sb[k] - sa[k]) if v.is_floating_point() else sb[k]
+            assert torch.allclose(v, want, atol=1e-6), k
+    x = torch.rand(4, 1, 32, 32)
+    m0 = build_model("didymosnet")
+    load_weights(m0, tmp_path / "w0.0.pt")
+    assert torch.equal(m0.eval()(x), a.eval()(x))  # alpha 0 is A itself
+    save_weights(build_model("didymosnet_pm"), tmp_path / "pm.pt")
+    with pytest.raises(UserError, match="cannot interpolate"):
+        interpolate_weights(pa, tmp_path / "pm.pt", 0.5, tmp_path / "x.pt")
+    with pytest.raises(UserError, match="alpha"):
+        interpolate_weights(pa, pb, 1.5, tmp_path / "x.pt")
+    assert not (tmp_path / "x.pt").exists()
