@@ -13,6 +13,9 @@ data:
   val_fraction: 0.05
   val_pairs: 2000
   max_perspective: 60
+  # as many training patches as run A has (its two files: 7,096 SIFT + 12,840 FAST, less the 5 % of
+  # tracks kept for validation): the legacy renders give ~3x more per image, which would confound the renderer
+  max_patches: 18939
 init:
   weights: pretrained:didymosnet
 train:
