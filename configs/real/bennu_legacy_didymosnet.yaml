@@ -1,8 +1,8 @@
 # Sim-to-real ablation (issue #16; session 11), run B (the control of bennu_auto_didymosnet.yaml):
 # the same recipe on new legacy-renderer Bennu renders (seed 2 as run A: new views, never trained on).
 # FAST and SIFT patches half and half; only the renderer differs from run A.
-# The recipe is v2's first epoch (universal_didymosnet_v2.yaml: lr 0.002, 4-epoch schedule, stop
-# after 1 = 60 steps, the EDE schedule continued from 0.9).
+# The recipe is v2's (universal_didymosnet_v2.yaml: lr 0.002, the EDE schedule continued from 0.9), run for
+# the first quarter of its schedule, as v2's kept epoch was.
 # Data (outside the repo):
 #   OUT=/work/data/bennu_legacy2 BODIES=bennu PRESET=legacy SEED=2 MAX_CHUNKS=1 TARGET=9999999 \
 #     DETECTOR=sift|fast scripts/build_standard_datasets.sh
@@ -19,9 +19,11 @@ data:
 init:
   weights: pretrained:didymosnet
 train:
-  epochs: 4
-  stop_after: 1
-  max_steps_per_epoch: 60
+  # one chunk of renders is ~13-15 batches of 512 pairs: 16 epochs of 13 steps = v2's 240-step schedule
+  # nearly (208), and stop_after 4 = 52 steps, both runs alike
+  epochs: 16
+  stop_after: 4
+  max_steps_per_epoch: 13
   batch_pairs: 512
   lr: 0.002
   seed: 0
