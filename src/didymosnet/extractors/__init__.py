@@ -95,7 +95,9 @@ def list_features() -> list[str]:
 
 
 def _unknown(name: str) -> UserError:
-    return UserError(f"unknown feature {name!r}; valid: {', '.join(list_features())} (or dog+MODEL, dog0+MODEL, doga+MODEL, fast+MODEL)")
+    return UserError(
+        f"unknown feature {name!r}; valid: {', '.join(list_features())} (or dog+MODEL, dog0+MODEL, doga+MODEL, fast+MODEL)"
+    )
 
 
 def check_features(names) -> None:
