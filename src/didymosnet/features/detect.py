@@ -163,7 +163,7 @@ def detect_sift(
     if first_octave == -1:
         return _sorted(Keypoints.from_cv(sift.detect(img, m), "sift"))
     if first_octave != 0:
-        raise ValueError(f"first_octave must be -1 or 0, got {first_octave}")
+        raise ValueError(f'first_octave must be -1, 0 or "auto", got {first_octave!r}')
     h, w = img.shape
     hh, wh = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     small = cv2.resize(img, (wh, hh), interpolation=cv2.INTER_AREA)
