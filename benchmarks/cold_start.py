@@ -6,7 +6,9 @@ the caches (the median of them is reported as "second"). Commands:
 
 * ``match-images`` on two bundled TAG frames (400²), 2000 features, for ``sift`` and the binary
   ``fast+didymosnet_pm`` / ``fast+didymosnet_pmp``;
-* ``didymosnet demo --fast --no-render`` (3 frames, every feature of the demo).
+* ``didymosnet demo --fast --no-render`` (3 frames, every feature of the demo);
+* ``match-images fast+didymosnet_pm`` once more with ``NUMBA_NUM_THREADS=1``: the engine at one thread,
+  as before session 12 made its default every core (its caches are the pm row's, so only "second" counts).
 
     python benchmarks/cold_start.py [--out benchmarks/results/cold_start.json]
 """
@@ -54,8 +56,14 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cases["demo --fast --no-render"] = [*exe, "demo", "--fast", "--no-render", "--quiet", "--out", f"{tmp}/demo"]
+        cases["match-images fast+didymosnet_pm, engine 1 thread"] = cases["match-images fast+didymosnet_pm"]
+        caches = {}
         for name, cmd in cases.items():
-            env = dict(os.environ, NUMBA_CACHE_DIR=f"{tmp}/numba-{len(rows)}", DIDYMOSNET_CACHE=f"{tmp}/dn-{len(rows)}")
+            key = name.split(",")[0]  # the 1-thread row reuses its feature's caches
+            k = caches.setdefault(key, len(caches))
+            env = dict(os.environ, NUMBA_CACHE_DIR=f"{tmp}/numba-{k}", DIDYMOSNET_CACHE=f"{tmp}/dn-{k}")
+            if name.endswith("engine 1 thread"):
+                env["NUMBA_NUM_THREADS"] = "1"
             first = timed(cmd, env)
             warm = [timed(cmd, env) for _ in range(a.repeats)]
             rows.append({"command": name, "first_s": first, "second_s": statistics.median(warm), "warm_runs_s": warm})

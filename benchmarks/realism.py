@@ -52,16 +52,24 @@ def real_images(body: str):
 #     20.8 deg field over the 400 px frames: 4.0-11.8 cm/px; phase not published with them: the
 #     preset's descent range 25-70 deg (assumed).
 #   Eros: the 2 NEAR MSI frames' labels (src/didymosnet/data/near_msi_eros/SOURCES.md): 35-58 and
-#     3.5-5.9 m/px, phase 96.5 and 98.9 deg.
+#     3.5-5.9 m/px, phase 96.5 and 98.9 deg. Both are oblique: the pixel scale spans 1.66-1.69x across
+#     MSI's 2.93 x 2.26 deg field, which a flat surface gives at emission ~84-86 deg (range ratio
+#     cos(e - f/2) / cos(e + f/2) over a field f);
+#     the body's curvature adds to the spread, so emission 50-75 deg (assumed) and incidence = phase -
+#     emission, 20-50 deg: a surface lit from above, as the frames look (the labels give no incidence).
 REAL_GEOMETRY = {
     "bennu": [dict(gsd_m=(0.040, 0.118), phase_deg=(25.0, 70.0), site=True, cone_deg=25.0)],
-    "eros": [dict(gsd_m=(35.0, 58.0), phase_deg=(95.0, 100.0)), dict(gsd_m=(3.5, 5.9), phase_deg=(95.0, 100.0))],
+    "eros": [
+        dict(gsd_m=(35.0, 58.0), phase_deg=(95.0, 100.0), emission_deg=(50.0, 75.0)),
+        dict(gsd_m=(3.5, 5.9), phase_deg=(95.0, 100.0), emission_deg=(50.0, 75.0)),
+    ],
 }
 
 
 def matched_campaign(body: str, size: int, fov_deg: float = 20.0) -> tuple:
     """Campaign phases whose renders have the real frames' GSD and phase (``REAL_GEOMETRY``): altitude in
-    body radii = GSD · size / (2 tan(fov / 2)) / radius (nadir view)."""
+    body radii = GSD · size / (2 tan(fov / 2)) / radius (the range along the optical axis: the altitude of
+    a nadir view, the slant range of an oblique one)."""
     import math
 
     from didymosnet.scenes.shapes import load_shape
@@ -80,6 +88,7 @@ def matched_campaign(body: str, size: int, fov_deg: float = 20.0) -> tuple:
             g["phase_deg"],
             g.get("site", False),
             g.get("cone_deg", 0.0),
+            g.get("emission_deg"),
         )
         for i, g in enumerate(geo)
     )

@@ -201,6 +201,29 @@ def test_threads_and_batch_independence(tmp_path):
     np.testing.assert_array_equal(eng.describe(p[:, None]), a)  # (N, 1, 32, 32) accepted
 
 
+def test_default_threads_are_every_core_and_restored(monkeypatch):
+    """Engine default ``threads`` 0: describe runs at NUMBA_NUM_THREADS (as OpenCV's SIFT uses the
+    cores), an explicit count is honoured, and the caller's numba setting comes back afterwards."""
+    import numba
+
+    from didymosnet.engine import runtime
+
+    seen = []
+    with runtime.threads(0):
+        seen.append(numba.get_num_threads())
+    with runtime.threads(1):
+        seen.append(numba.get_num_threads())
+    assert seen == [numba.config.NUMBA_NUM_THREADS, 1]
+    assert runtime.Engine.default_conf["threads"] == 0
+    numba.set_num_threads(1)
+    try:
+        with runtime.threads(0):
+            assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
+        assert numba.get_num_threads() == 1
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
 def test_empty_and_bad_input(tmp_path):
     for name, cols, dt in (("didymosnet_pmp", 32, np.uint8), ("didymosnet", 128, np.float32)):
         eng = _engine(build_model(name).eval(), tmp_path)

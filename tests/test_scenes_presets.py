@@ -105,6 +105,25 @@ def test_campaign_views():
     Pj = [np.eye(3) - np.outer(x, x) for x in A]
     P = np.linalg.solve(sum(Pj), sum(p @ c for p, c in zip(Pj, C)))
     assert max(np.linalg.norm(p @ (P - c)) for p, c in zip(Pj, C)) < 1e-9
+    # oblique phases: emission from the radial direction in range, incidence = phase - emission
+    from trimesh.ray.ray_pyembree import RayMeshIntersector
+
+    camp = (Phase("oblique", 1.0, (0.2, 0.3), (95.0, 100.0), emission_deg=(40.0, 55.0)),)
+    obl = sample_views(shape, 12, np.random.default_rng(5), campaign=camp)
+    for v in obl:
+        C = -v.R.T @ v.t
+        look = v.R[2]
+        # the optical axis meets the mesh at P (slant range = altitude); e and i from P's face normal
+        P = C + look * v.info["altitude"]
+        tri = RayMeshIntersector(shape.trimesh).intersects_first(C[None], look[None])[0]
+        f = shape.faces[tri]
+        n = shape.face_normals[tri]
+        assert abs((P - shape.vertices[f[0]]) @ n) < 1e-9 * R  # the first hit along the axis is P's face
+        n = n if n @ P > 0 else -n
+        e = np.degrees(np.arccos(np.clip(-look @ n, -1, 1)))
+        i = np.degrees(np.arccos(np.clip(v.sun @ n, -1, 1)))
+        assert 40.0 - 1e-6 <= e <= 55.0 + 1e-6 and 95.0 - 1e-6 <= v.info["phase_deg"] <= 100.0 + 1e-6
+        assert abs(i - (v.info["phase_deg"] - e)) < 1e-6 and i < 90.0
     # legacy sampling is untouched by the new arguments
     a = sample_views(shape, 5, np.random.default_rng(7))
     b = sample_views(shape, 5, np.random.default_rng(7), campaign=(), min_altitude=0.0)

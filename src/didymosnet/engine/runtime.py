@@ -101,12 +101,15 @@ def _blas_threads(n: int):
 
 @contextmanager
 def threads(n: int):
-    """Run the block with ``n`` numba threads and ``n`` OpenBLAS threads; both are restored
-    afterwards (to their previous values: a surrounding setting, e.g. a benchmark's, is kept)."""
+    """Run the block with ``n`` numba threads and ``n`` OpenBLAS threads (``n`` ≤ 0: every core numba
+    may use, ``NUMBA_NUM_THREADS``); both are restored afterwards (to their previous values: a
+    surrounding setting, e.g. a benchmark's, is kept)."""
     import numba
 
+    top = numba.config.NUMBA_NUM_THREADS
+    n = top if n <= 0 else min(n, top)
     old = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(n)
     try:
         with _blas_threads(n):
             yield
@@ -259,10 +262,10 @@ def _frn_tlu(y: np.ndarray, g, be, eps, tau) -> np.ndarray:
 
 class Engine:
     """A loaded ``.dnet`` model. Options: ``threads`` (worker threads for :meth:`describe`, numba +
-    BLAS), ``chunk`` (patches per parallel work item of the binary trunk), ``tail_block`` (patches
-    per block of the batched float tail)."""
+    BLAS; 0, the default: every core, as OpenCV's SIFT uses them), ``chunk`` (patches per parallel
+    work item of the binary trunk), ``tail_block`` (patches per block of the batched float tail)."""
 
-    default_conf = {"threads": 1, "chunk": 16, "tail_block": 256}
+    default_conf = {"threads": 0, "chunk": 16, "tail_block": 256}
 
     def __init__(self, header: dict, tensors: dict[str, np.ndarray], **conf) -> None:
         bad = set(conf) - set(self.default_conf)
@@ -421,7 +424,7 @@ class Engine:
         n = len(p)
         if n == 0:
             return np.zeros((0, cols), dt)
-        with _threads(int(threads or self.conf["threads"])):
+        with _threads(int(self.conf["threads"] if threads is None else threads)):
             return self._describe(p)
 
     def _describe(self, p: np.ndarray) -> np.ndarray:

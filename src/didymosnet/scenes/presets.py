@@ -83,7 +83,11 @@ PRESETS: dict[str, Preset] = {
             boulder_density=1.6,
             crater_density=0.4,  # small craters depleted below ~2-3 m (Bierhaus et al. 2022): half the rubble default
             crater_depth=0.2,  # d/D 0.10 +- 0.03 (Daly et al. 2020): depth/radius 0.2
-            boulder_albedo_sigma=0.11,  # Golish et al. 2021: albedo distribution ~25 % FWHM
+            # per-boulder log-normal albedo factor. Golish et al. 2021's ~25 % FWHM (sigma ~0.11) is of map
+            # pixels that each average several boulders; single boulders spread wider (two boulder types
+            # of distinct reflectance: DellaGiustina et al. 2020): 0.25 (assumed; session 12 sweep at the
+            # TAG frames' geometry: 76.4 -> 74.1 %)
+            boulder_albedo_sigma=0.25,
             bright_fraction=0.02,
             bright_factor=(2.2, 3.0),
             # bright boulders' cumulative slope -4.4 (Clark et al. 2019) against -2.9 for all: their
@@ -112,6 +116,7 @@ PRESETS: dict[str, Preset] = {
             "Bierhaus et al. 2022",
             "Daly et al. 2020",
             "Golish et al. 2021",
+            "DellaGiustina et al. 2020",
             "Takir et al. 2015",
             "Walsh et al. 2019",
         ),
@@ -143,10 +148,13 @@ PRESETS: dict[str, Preset] = {
             crater_density=3.0,
             crater_slope=2.0,
             crater_octaves=4,
-            boulder_density=0.15,
+            # density assumed: 0.15 strewed the MSI-scale views with boulders far denser than the real
+            # frames show; 0.02 (session 12 sweep at the frames' oblique geometry: 90.3 -> 85.3 %)
+            boulder_density=0.02,
             boulder_slope=3.25,  # Michikami & Hagermann 2021 (Icarus 357, 114282): -3.25 +- 0.14
             boulder_octaves=4,
             noise_amplitude=0.03,  # regolith-blanketed: gentler relief than the legacy 0.05
+            hurst=0.5,  # rougher at metre scales than the default 0.75 (assumed; session 12 sweep: 85.3 -> 82.6 %)
         ),
         # w 0.33, single-lobe g = -0.25, theta_bar 28 deg at 550 nm (Li et al. 2004); B0 solved for
         # geometric albedo 0.23 (Li et al. 2004) with h assumed

@@ -49,6 +49,10 @@ class Phase:
     phase_deg: tuple  # (lo, hi), degrees
     site: bool = False  # True: every view of the phase looks at one site (a descent), from a cone about it
     cone_deg: float = 0.0  # > 0: this phase's cone half-angle of camera directions (else the sampler's)
+    # (lo, hi) degrees: oblique views. The camera looks at its surface point from this far off the mesh
+    # normal there, away from the Sun: incidence = phase - emission from that normal; altitude is then
+    # the slant range (else: near-nadir views)
+    emission_deg: tuple | None = None
 
 
 @dataclass
@@ -88,16 +92,20 @@ def sample_views(
     w_seq -= v0 * (v0 @ w_seq)
     up_seq = np.cross(v0, w_seq)
 
-    def surface_point(direction):
+    def surface_hit(direction):
+        """(point, outward face normal) where the ray from far out along ``direction`` meets the mesh."""
         o = direction * 3.0 * Rb
         tri = isect.intersects_first(o[None], -direction[None])[0]
         if tri < 0:
-            return direction * 0.5 * Rb
+            return direction * 0.5 * Rb, direction
         f = shape.faces[tri]
         n_f = shape.face_normals[tri]
         p0 = shape.vertices[f[0]]
         s = ((p0 - o) @ n_f) / (-direction @ n_f)
-        return o - s * direction
+        return o - s * direction, (n_f if n_f @ direction > 0 else -n_f)
+
+    def surface_point(direction):
+        return surface_hit(direction)[0]
 
     r_far = Rb / np.sin(np.radians(fov_deg) / 2.0) * 1.05
     views = []
@@ -130,7 +138,18 @@ def sample_views(
         C = P + v * alt
         k = np.cross(v, w_seq) + 0.2 * _unit(rng)
         sun = _rotate(v, k, alpha)
-        if ph is not None and ph.site:
+        if ph is not None and ph.emission_deg is not None and not ph.site:
+            # oblique: camera and Sun on either side of the mesh normal nv at P, in a plane through it
+            # (the Sun's plane, orthogonal to k, tilted onto nv): emission e, incidence alpha - e, their
+            # angle alpha; slant range alt
+            nv = surface_hit(v)[1]
+            s_perp = np.cross(k, nv)
+            s_perp /= np.linalg.norm(s_perp)
+            e_ang = np.radians(rng.uniform(*ph.emission_deg))
+            C = P + (np.cos(e_ang) * nv - np.sin(e_ang) * s_perp) * alt
+            sun = np.cos(alpha - e_ang) * nv + np.sin(alpha - e_ang) * s_perp
+            T = P
+        elif ph is not None and ph.site:
             # a descent looks at its site, lit at incidence <= 60 deg (TAG-like local morning / afternoon)
             for _ in range(50):
                 if sun @ v0 >= np.cos(np.radians(60.0)):
