@@ -124,6 +124,8 @@ def test_campaign_views():
         i = np.degrees(np.arccos(np.clip(v.sun @ n, -1, 1)))
         assert 40.0 - 1e-6 <= e <= 55.0 + 1e-6 and 95.0 - 1e-6 <= v.info["phase_deg"] <= 100.0 + 1e-6
         assert abs(i - (v.info["phase_deg"] - e)) < 1e-6 and i < 90.0
+    with pytest.raises(ValueError, match="emission_deg"):
+        Phase("bad", 1.0, (0.2, 0.3), (95.0, 100.0), emission_deg=(60.0, 95.0))
     # legacy sampling is untouched by the new arguments
     a = sample_views(shape, 5, np.random.default_rng(7))
     b = sample_views(shape, 5, np.random.default_rng(7), campaign=(), min_altitude=0.0)

@@ -54,6 +54,13 @@ class Phase:
     # the slant range (else: near-nadir views)
     emission_deg: tuple | None = None
 
+    def __post_init__(self):
+        from ..errors import UserError
+
+        e = self.emission_deg
+        if e is not None and not (len(e) == 2 and 0.0 <= e[0] <= e[1] < 90.0):
+            raise UserError(f"Phase {self.name!r}: emission_deg must be (lo, hi) with 0 <= lo <= hi < 90, got {e}")
+
 
 @dataclass
 class View:
