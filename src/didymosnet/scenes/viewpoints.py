@@ -131,7 +131,7 @@ def sample_views(
         a /= np.linalg.norm(a)
         b = np.cross(v0, a)
         v = ct * v0 + np.sqrt(1 - ct * ct) * (np.cos(phi) * a + np.sin(phi) * b)
-        P = site if ph is not None and ph.site else surface_point(v)
+        P, nv = (site, None) if ph is not None and ph.site else surface_hit(v)  # nv: outward mesh normal at P
         a_far = r_far - np.linalg.norm(P)
         if ph is not None:
             lo, hi = ph.altitude
@@ -149,7 +149,6 @@ def sample_views(
             # oblique: camera and Sun on either side of the mesh normal nv at P, in a plane through it
             # (the Sun's plane, orthogonal to k, tilted onto nv): emission e, incidence alpha - e, their
             # angle alpha; slant range alt
-            nv = surface_hit(v)[1]
             s_perp = np.cross(k, nv)
             s_perp /= np.linalg.norm(s_perp)
             e_ang = np.radians(rng.uniform(*ph.emission_deg))
