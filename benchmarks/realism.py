@@ -40,9 +40,24 @@ def real_images(body: str):
         fr = tag_sequence()
         return fr, [tag_mask(f.shape) for f in fr], "OSIRIS-REx SamCam TAG (42 frames)"
     if body == "eros":
-        fr = [read_gray(p) for p in near_msi_frames()]
-        return fr, None, "NEAR MSI (2 frames)"
+        fr = [msi_square_pixels(read_gray(p), p.with_suffix(".lbl")) for p in near_msi_frames()]
+        return fr, None, "NEAR MSI (2 frames, square pixels)"
     raise SystemExit(f"no bundled real frames of {body}")
+
+
+def msi_square_pixels(img: np.ndarray, label: Path) -> np.ndarray:
+    """A raw NEAR MSI frame resampled to square pixels. MSI's CCD has 537 × 244 pixels of 27 × 16 µm
+    (Hawkins et al. 1997), so the label's VERTICAL_PIXEL_SCALE is 1.69× its HORIZONTAL one; a 244-line
+    frame (``_iof``) is stretched to ``244 · V / H`` lines, as the ``_gbl`` product already is (412)."""
+    import re
+
+    import cv2
+
+    txt = label.read_text(errors="replace")
+    h_km, v_km = (float(re.search(rf"{k}_PIXEL_SCALE\s*=\s*([0-9.]+)", txt).group(1)) for k in ("HORIZONTAL", "VERTICAL"))
+    if img.shape[0] != 244 or v_km <= h_km * 1.05:
+        return img
+    return cv2.resize(img, (img.shape[1], round(244 * v_km / h_km)), interpolation=cv2.INTER_CUBIC)
 
 
 # The bundled real frames' imaging geometry (their sources): ground sample distance per pixel of the
@@ -51,17 +66,19 @@ def real_images(body: str):
 #     (asteroidmission.org caption; src/didymosnet/data/orex_tag_sequence/SOURCES.md), SamCam's
 #     20.8 deg field over the 400 px frames: 4.0-11.8 cm/px; phase not published with them: the
 #     preset's descent range 25-70 deg (assumed).
-#   Eros: the 2 NEAR MSI frames' labels (src/didymosnet/data/near_msi_eros/SOURCES.md): 35-58 and
-#     3.5-5.9 m/px, phase 96.5 and 98.9 deg. Both are oblique: the pixel scale spans 1.66-1.69x across
-#     MSI's 2.93 x 2.26 deg field, which a flat surface gives at emission ~84-86 deg (range ratio
-#     cos(e - f/2) / cos(e + f/2) over a field f);
-#     the body's curvature adds to the spread, so emission 50-75 deg (assumed) and incidence = phase -
-#     emission, 20-50 deg: a surface lit from above, as the frames look (the labels give no incidence).
+#   Eros: the 2 NEAR MSI frames' labels (src/didymosnet/data/near_msi_eros/SOURCES.md), at the frame
+#     centre: 34.6 and 3.47 m/px in square pixels (the labels' vertical scales, 58.4 and 5.86 m, are of
+#     MSI's 1.69x taller CCD pixels: msi_square_pixels), phase 96.5 and 98.9 deg, emission 35.7 and
+#     45.3 deg, incidence 68.7 and 53.8 deg. The sampler puts the Sun in the plane of the normal and the
+#     view (incidence = phase - emission: 60.8 and 53.6 deg); emission +-5 deg, GSD +-8 % around the
+#     labels' values (the range across MSI's 2.93 deg field of an oblique view; assumed).
+#     (Session 12 read the 1.69x ratio of the two pixel scales as a spread across the field and assumed
+#     emission 50-75 deg; it is the pixels' aspect.)
 REAL_GEOMETRY = {
     "bennu": [dict(gsd_m=(0.040, 0.118), phase_deg=(25.0, 70.0), site=True, cone_deg=25.0)],
     "eros": [
-        dict(gsd_m=(35.0, 58.0), phase_deg=(95.0, 100.0), emission_deg=(50.0, 75.0)),
-        dict(gsd_m=(3.5, 5.9), phase_deg=(95.0, 100.0), emission_deg=(50.0, 75.0)),
+        dict(gsd_m=(31.8, 37.4), phase_deg=(94.5, 98.5), emission_deg=(30.7, 40.7)),
+        dict(gsd_m=(3.19, 3.75), phase_deg=(96.9, 100.9), emission_deg=(40.3, 50.3)),
     ],
 }
 

@@ -3,7 +3,8 @@
     python benchmarks/realism_sweep.py BODY N_IMAGES VARIANTS_JSON
 
 ``VARIANTS_JSON``: ``{"name": {"detail": {...}, "camera": {...}, "render": {...},
-"campaign": [[name, weight, [alt_lo, alt_hi], [phase_lo, phase_hi], site?, cone_deg?], ...] or "matched"}, ...}``,
+"campaign": [[name, weight, [alt_lo, alt_hi], [phase_lo, phase_hi], site?, cone_deg?], ...] or "matched"}, ...}``
+(with ``"matched"``, ``"weights": [w, ...]`` sets the weight of each real frame's geometry),
 each on top of the body's preset (docs/scenes.md, "Presets"). Renders ``N_IMAGES`` at 384 px, seed 0,
 and prints the accuracy (50 % = indistinguishable) and the five largest standardised differences
 (:func:`didymosnet.eval.realism.domain_gap`, the measure of ``benchmarks/realism.py``). Example (session 10):
@@ -13,6 +14,7 @@ and prints the accuracy (50 % = indistinguishable) and the five largest standard
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import tempfile
@@ -40,6 +42,8 @@ def main(argv=None) -> int:
         camp = base.campaign
         if ov.get("campaign") == "matched":  # the real frames' GSD and phase (realism.REAL_GEOMETRY)
             camp = matched_campaign(body, 384)
+            if "weights" in ov:  # the matched phases' weights (one per real frame)
+                camp = tuple(dataclasses.replace(ph, weight=w) for ph, w in zip(camp, ov["weights"], strict=True))
         elif "campaign" in ov:
             camp = tuple(Phase(p[0], p[1], tuple(p[2]), tuple(p[3]), *p[4:]) for p in ov["campaign"])
         P.PRESETS[name] = P.Preset(

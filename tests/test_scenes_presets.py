@@ -85,6 +85,27 @@ def test_adc_quantises_before_the_output_depth():
     assert np.abs(img8.astype(int) - ref.astype(int)).max() <= 1  # the 12-bit stage moves a level at most
 
 
+def test_pixel_aspect_binning():
+    """Tall detector pixels (NEAR MSI 27 x 16 um): the noise is of the coarse rows, so in the square-pixel
+    product it is correlated down a column and not along a row; the shape and exposure are kept."""
+    rad = np.full((120, 120), 0.05)
+    kw = dict(bits=8, read_noise=300.0, psf_sigma=0.0, exposure_jitter=(1.0, 1.0))
+    sq, g1 = expose(rad, np.random.default_rng(0), **kw)
+    tall, g2 = expose(rad, np.random.default_rng(0), pixel_aspect=27 / 16, **kw)
+    assert tall.shape == sq.shape == (120, 120) and g1 == g2
+
+    def corr(a, axis):
+        a = a.astype(float) - a.mean()
+        b = np.roll(a, 1, axis)
+        return (a * b)[1:-1, 1:-1].mean() / a.var()
+
+    assert abs(corr(sq, 0)) < 0.1 and abs(corr(sq, 1)) < 0.1
+    assert corr(tall, 0) > 0.3 and abs(corr(tall, 1)) < 0.1
+    assert abs(tall.mean() - sq.mean()) < 1.0
+    with pytest.raises(UserError, match="pixel_aspect must be >= 1"):
+        expose(rad, np.random.default_rng(0), pixel_aspect=0.5)
+
+
 def test_campaign_views():
     shape = load_shape("bennu")
     camp = (

@@ -136,14 +136,22 @@ def expose(
     exposure_jitter=(0.8, 1.1),
     valid=None,
     adc_bits: int = 0,
+    pixel_aspect: float = 1.0,
 ):
     """Turn an H x W radiance (I/F) image into DN (uint8 or uint16) with noise.
 
     Exposure maps the ``percentile`` of the radiance over ``valid`` pixels to ``target`` x full well,
     times a random factor drawn from ``exposure_jitter``; signal above the full well saturates.
     ``adc_bits`` > 0: the camera's ADC first quantises to that depth, and the output keeps the top
-    ``bits`` of it (an 8-bit product of a 12/14-bit camera). Returns (image, exposure electrons per I/F).
+    ``bits`` of it (an 8-bit product of a 12/14-bit camera). ``pixel_aspect`` > 1: the detector's pixels
+    are that many times taller than wide (NEAR MSI: 27 × 16 µm), so the blurred radiance is area-averaged
+    onto round(H / aspect) rows, exposed there, and the DN resampled back to H rows (bicubic), as a
+    square-pixel product of such a camera is. Returns (image, exposure electrons per I/F).
     """
+    if not pixel_aspect >= 1.0:
+        from ..errors import UserError
+
+        raise UserError(f"pixel_aspect must be >= 1 (pixel height / width), got {pixel_aspect}")
     rad = np.nan_to_num(radiance.astype(np.float64), nan=0.0)
     if psf_sigma > 0:
         rad = cv2.GaussianBlur(rad, (0, 0), psf_sigma, borderType=cv2.BORDER_REFLECT)
@@ -151,6 +159,9 @@ def expose(
     ref = ref[ref > 0]
     level = float(np.percentile(ref, percentile)) if ref.size else 1.0
     gain = target * full_well / max(level, 1e-6) * rng.uniform(*exposure_jitter)
+    H = rad.shape[0]
+    if pixel_aspect > 1.0:
+        rad = cv2.resize(rad, (rad.shape[1], max(1, round(H / pixel_aspect))), interpolation=cv2.INTER_AREA)
     electrons = rng.poisson(np.clip(rad * gain, 0, 10 * full_well)).astype(np.float64)
     electrons += rng.normal(0.0, read_noise, electrons.shape)
     dmax = 2**bits - 1
@@ -161,4 +172,6 @@ def expose(
         dn = np.rint(dn)
     else:
         dn = np.clip(np.rint(electrons / full_well * dmax), 0, dmax)
+    if dn.shape[0] != H:
+        dn = np.clip(np.rint(cv2.resize(dn, (dn.shape[1], H), interpolation=cv2.INTER_CUBIC)), 0, dmax)
     return dn.astype(np.uint8 if bits == 8 else np.uint16), gain

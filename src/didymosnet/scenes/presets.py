@@ -148,12 +148,17 @@ PRESETS: dict[str, Preset] = {
             crater_density=3.0,
             crater_slope=2.0,
             crater_octaves=4,
+            # freshest d/D 0.1 instead of 0.2 (assumed; session 13 sweep at the labels' geometry: with the
+            # relief below, 81.2 -> 78.4 %): the frames' craters at incidence ~55 deg cast no floor shadows
+            crater_depth=0.2,
             # density assumed: 0.15 strewed the MSI-scale views with boulders far denser than the real
             # frames show; 0.02 (session 12 sweep at the frames' oblique geometry: 90.3 -> 85.3 %)
             boulder_density=0.02,
             boulder_slope=3.25,  # Michikami & Hagermann 2021 (Icarus 357, 114282): -3.25 +- 0.14
             boulder_octaves=4,
-            noise_amplitude=0.03,  # regolith-blanketed: gentler relief than the legacy 0.05
+            # regolith-blanketed: gentler relief than the legacy 0.05 (0.03 until session 12; 0.02 assumed,
+            # session 13 sweep: 81.2 -> 79.2 %)
+            noise_amplitude=0.02,
             hurst=0.5,  # rougher at metre scales than the default 0.75 (assumed; session 12 sweep: 85.3 -> 82.6 %)
         ),
         # w 0.33, single-lobe g = -0.25, theta_bar 28 deg at 550 nm (Li et al. 2004); B0 solved for
@@ -161,10 +166,12 @@ PRESETS: dict[str, Preset] = {
         photometry=dict(model="hapke", w=0.33, b=0.25, c=1.0, B0=1.389, h=0.0573, theta_bar_deg=28.0),
         # NEAR MSI: 537 x 244 px, 12-bit (Hawkins et al. 1997); its PSF was degraded by hydrazine
         # contamination after a failed burn (deblurred products: ISIS msi2isis docs; Murchie et al.
-        # 1999): sigma 1.2 px, chosen by the realism measure (1.2 vs 1.5 px, session 10)
-        camera=dict(_CCD, psf_sigma=1.2),
+        # 1999): sigma 1.2 px, chosen by the realism measure (1.2 vs 1.5 px, session 10). Its CCD pixels
+        # are 16 x 27 um (96 x 161 urad), noise < 150 e-/px (NSSDC NEAR experiment page): pixel_aspect
+        # 27/16 (the square-pixel products are resampled from them) and read noise 150 e- (the bound)
+        camera=dict(_CCD, psf_sigma=1.2, pixel_aspect=27.0 / 16.0, read_noise=150.0),
         campaign=_CRATERED_CAMPAIGN,
-        sources=("Li et al. 2004", "Michikami & Hagermann 2021", "Chapman 2002", "Hawkins et al. 1997"),
+        sources=("Li et al. 2004", "Michikami & Hagermann 2021", "Chapman 2002", "Hawkins et al. 1997", "NSSDC NEAR MSI"),
     ),
     "phobos": Preset(
         "phobos",

@@ -54,6 +54,7 @@ class RenderConf:
     exposure_target: float = 0.8  # the lit signal's exposure_percentile reaches this fraction of full well
     exposure_percentile: float = 99.5
     adc_bits: int = 0  # > 0: the camera's ADC quantises to this many bits before the output's `bits`
+    pixel_aspect: float = 1.0  # > 1: detector pixels this many times taller than wide, resampled to square
     campaign: tuple = ()  # viewpoints.Phase tuples (approach / survey / descent); () = gsd_spread, phase range
     detail_params: dict | None = None  # SurfaceDetail overrides of the preset (on top of for_body)
 
@@ -169,6 +170,7 @@ class Renderer:
                 adc_bits=conf.adc_bits,
                 target=conf.exposure_target,
                 percentile=conf.exposure_percentile,
+                pixel_aspect=conf.pixel_aspect,
             )
             info["gain_e_per_IF"] = float(f"{gain:.9g}")  # metadata: no last-bit float noise in scene.json
         return image, depth, mask, info
