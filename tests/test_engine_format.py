@@ -126,3 +126,34 @@ def test_engine_runs_without_torch(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip().endswith("ok")
+
+
+def test_first_conv_bias_order_is_probed_and_checked(tmp_path):
+    """The exporter records where this machine's torch adds the first conv's bias (oneDNN's AVX2 kernel
+    starts its FMA chain from it, the AVX-512 one adds it after); the engine follows the file, files of
+    older exporters (no field) mean "after", and any other value is a one-line error."""
+    import torch
+    import torch.nn.functional as F
+
+    from didymosnet.engine.export import _fma_chain, model_to_dnet
+    from didymosnet.engine.runtime import Engine, validate_model
+    from didymosnet.models import build_model
+
+    m = build_model("didymosnet_pm").eval()
+    header, tensors = model_to_dnet(m)
+    order = header["layers"][1]["bias_order"]
+    assert order in ("first", "last")
+    conv = m.blocks[0][0]
+    x = torch.rand(4, 1, 32, 32, generator=torch.Generator().manual_seed(5))
+    with torch.no_grad():
+        z = F.conv2d(x, conv.weight, conv.bias, 1, 1).numpy()
+    xp = np.pad(x.numpy()[:, 0], ((0, 0), (1, 1), (1, 1)))
+    w, b = conv.weight.detach().numpy()[:, 0], conv.bias.detach().numpy()
+    assert (_fma_chain(xp, w, b, order == "first") != z).mean() < 1e-4  # the probed order is torch's
+    assert (_fma_chain(xp, w, b, order != "first") != z).mean() > 0.01  # and the other one is not
+    assert Engine(header, tensors).f0[3] == (order == "first")
+    del header["layers"][1]["bias_order"]
+    assert Engine(header, tensors).f0[3] == 0
+    header["layers"][1]["bias_order"] = "middle"
+    with pytest.raises(UserError, match="bias_order must be 'first' or 'last', got 'middle'"):
+        validate_model(header, tensors)

@@ -33,7 +33,7 @@ STAGES = {
     "fuzzing": 9,
     "__main__": 9,
 }
-BASE = {"errors", "outputs", "defaults", "machine", "metrics", "cluster"}
+BASE = {"errors", "outputs", "defaults", "machine", "metrics", "cluster", "jitcache"}
 FACADE = "__init__"  # the package's public API: it may name anything (lazily); nothing imports it
 
 

@@ -585,7 +585,8 @@ def _fill_border(a, wp, cw, pad, value):
 def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
     """Input FRN(1) → FP conv 1→C 3×3 (pad 1) → FRN → TLU → bits into ``a_out``.
 
-    ``img`` (32, 32) uint8; f0 = [γ, β, ε] of the input FRN; ``w0`` (C, 9) f4; ``fb``
+    ``img`` (32, 32) uint8; f0 = [γ, β, ε(, bias_first)] of the input FRN (bias_first ≠ 0: the conv's
+    FMA chain starts from the bias, else the bias is added after it); ``w0`` (C, 9) f4; ``fb``
     f4 [bias C | γ C | β C | ε C | τ C]; ``a_out`` uint32 (34·34·C/32) with +1 border.
     """
     wide_vectors()
@@ -601,18 +602,22 @@ def _first_layer(img, f0, w0, fb, a_out, npad, xpad, z, lev, words):
     for y in range(H):
         for x in range(H):
             xpad[(y + 1) * hp + x + 1] = f0[0] * (z[y * H + x] * r) + f0[1]
-    # conv: FMA chain over (kh, kw) from 0, then + bias (vectorised over x)
+    # conv: FMA chain over (kh, kw) from 0, then + bias (oneDNN's AVX-512 order), or from the bias
+    # (its AVX2 order); vectorised over x
+    bias_first = f0.shape[0] > 3 and f0[3] != F32(0.0)
     for c in range(C):
         b = fb[c]
         w = w0[c]
+        a0 = b if bias_first else F32(0.0)
+        b_after = F32(0.0) if bias_first else b
         for y in range(H):
             o = c * n + y * H
             for x in range(H):
-                acc = F32(0.0)
+                acc = a0
                 for kh in range(3):
                     for kw in range(3):
                         acc = fma32(xpad[(y + kh) * hp + kw + x], w[kh * 3 + kw], acc)
-                z[o + x] = acc + b
+                z[o + x] = acc + b_after
     _frn_tlu_out(z, fb, C, H, a_out, npad, MODE_BITS, xpad, 0, lev, words)
 
 
@@ -899,3 +904,8 @@ def run_trunk(imgs, f0, w0, fb0, npad0, tabs, wbits, fpar, out_float, out_bits, 
             for li in range(L):
                 _binary_layer(tabs[li], src, dst, wbits, fpar, rows, acc, z, out_float[n], out_bits[n], lev, words)
                 src, dst = dst, src
+
+
+from ..jitcache import fast_cache_loads  # noqa: E402
+
+fast_cache_loads(globals())  # cache hits without numba's registry refresh (didymosnet.jitcache)

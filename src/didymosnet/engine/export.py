@@ -115,6 +115,38 @@ def _head_threshold(model, layer: dict) -> dict[str, np.ndarray]:
     return {"thr": thr, "pol": pol}
 
 
+def _fma_chain(xp: np.ndarray, w: np.ndarray, b: np.ndarray, bias_first: bool) -> np.ndarray:
+    """A 3×3 conv of padded (N, 34, 34) f4 images by (C, 3, 3) f4 weights as an FMA chain over
+    (kh, kw), from the bias or from 0 and + bias; each FMA emulated in float64 (the product is exact)."""
+    n, hp, _ = xp.shape
+    h = hp - 2
+    acc = np.broadcast_to(b[None, :, None, None] if bias_first else np.float32(0), (n, len(w), h, h)).astype(np.float32)
+    for kh in range(3):
+        for kw in range(3):
+            prod = xp[:, None, kh : kh + h, kw : kw + h].astype(np.float64) * w[None, :, kh, kw, None, None]
+            acc = (prod + acc).astype(np.float32)
+    return acc if bias_first else acc + b[None, :, None, None]
+
+
+def _conv0_bias_order(conv) -> str:
+    """Where this machine's torch adds the first conv's bias: ``"first"`` (its FMA chain starts from the
+    bias: oneDNN's jit:avx2 kernel) or ``"last"`` (after the chain: jit:avx512). Probed on random
+    patches, so that the engine reproduces the exporting machine's torch bit for bit (docs/engine.md)."""
+    import torch
+    import torch.nn.functional as F
+
+    if conv.bias is None:
+        return "last"
+    x = torch.randn(16, 1, 32, 32, generator=torch.Generator().manual_seed(0))
+    w, b = conv.weight.detach().float(), conv.bias.detach().float()
+    with torch.no_grad():
+        z = F.conv2d(x, w, b, 1, 1).numpy()
+    xp = np.pad(x.numpy()[:, 0], ((0, 0), (1, 1), (1, 1)))
+    w_, b_ = w.numpy()[:, 0], b.numpy()
+    miss = {o: int((_fma_chain(xp, w_, b_, o == "first") != z).sum()) for o in ("last", "first")}
+    return min(miss, key=miss.get)
+
+
 def model_to_dnet(model) -> tuple[dict, dict[str, np.ndarray]]:
     """(header, tensors) of an eval-mode DescriptorNet; raises UserError for an unsupported net."""
     from ..models.descriptor import PATCH_SIZE
@@ -141,6 +173,8 @@ def model_to_dnet(model) -> tuple[dict, dict[str, np.ndarray]]:
         conv, frn, tlu = block
         layer, t = _conv_layer(conv, cs, f"blocks.{bi}", size)
         layer["norm"] = "frn_tlu"
+        if bi == 0:
+            layer["bias_order"] = _conv0_bias_order(conv)
         t.update(_frn_tensors(frn))
         t["tau"] = _f4(tlu.tau).reshape(-1)
         i = len(layers)

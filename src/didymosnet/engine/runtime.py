@@ -219,6 +219,8 @@ def validate_model(header: dict, tensors: dict[str, np.ndarray]) -> None:
             bad(f"layer {ly.get('name', i)}: output side {hout} does not follow from k={k}, stride={st}, pad={pad}")
         if ly.get("scaling", "none") not in ("none", "k", "ijk"):
             bad(f"layer {ly.get('name', i)}: unknown scaling {ly.get('scaling')!r}")
+        if ly.get("bias_order", "last") not in ("first", "last"):
+            bad(f"layer {ly.get('name', i)}: bias_order must be 'first' or 'last', got {ly.get('bias_order')!r}")
         head = i == len(layers) - 1
         if head != (ly.get("name") == "head"):
             bad("the head must be the last layer, and only the last")
@@ -299,7 +301,10 @@ class Engine:
         l1 = layers[1]
         if (l1["cin"], l1["k"], l1["stride"], l1["pad"], l1["hin"]) != (1, 3, 1, 1, PATCH) or l1["cout"] % 32:
             raise UserError(f"model {self.name!r}: first conv must be 1→32k, 3×3, stride 1, pad 1")
-        self.f0 = np.array([t["L0.gamma"][0], t["L0.beta"][0], t["L0.eps"][0]], np.float32)
+        # [γ, β, ε] of the input FRN, then 1 if the first conv's FMA chain starts from its bias (the
+        # exporting torch's order, export._conv0_bias_order; files without the field: added last)
+        first = float(l1.get("bias_order", "last") == "first")
+        self.f0 = np.array([t["L0.gamma"][0], t["L0.beta"][0], t["L0.eps"][0], first], np.float32)
         self.w0 = np.ascontiguousarray(t["L1.w"].reshape(l1["cout"], 9), np.float32)
         self.fb0 = np.concatenate([t[f"L1.{k}"] for k in ("b", "gamma", "beta", "eps", "tau")]).astype(np.float32)
         run = [i for i in range(2, len(layers)) if layers[i]["binary"]]

@@ -196,3 +196,8 @@ def match_mutual_nn(desc0, desc1, ratio: float | None = None) -> tuple[np.ndarra
         col_ds.append(cd)
     col_best = _reduce_cols(np.concatenate(col_is), np.concatenate(col_ds))
     return _finish(row_j, r1, r2, col_best, ratio, np.sqrt)
+
+
+from ..jitcache import fast_cache_loads  # noqa: E402
+
+fast_cache_loads(globals())  # cache hits without numba's registry refresh (didymosnet.jitcache)

@@ -826,3 +826,8 @@ def horizon_shadow(detail: SurfaceDetail, X, N, H0, S, n_steps: int = 6, foot=No
 def set_threads(n: int) -> None:
     """Limit numba's thread pool (the renderer parallelises over processes instead)."""
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+
+
+from ..jitcache import fast_cache_loads  # noqa: E402
+
+fast_cache_loads(globals())  # cache hits without numba's registry refresh (didymosnet.jitcache)
