@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 import types
 
-#: numba versions whose cache internals this was checked against (else numba's own path is kept)
-TESTED = ((0, 58), (0, 70))
+#: numba versions this patches: those it was tested with (0.68.x); any other keeps numba's own path
+TESTED = ((0, 68), (0, 69))
 
 
 def _load_overload(cache, sig, target_context):
