@@ -99,7 +99,8 @@ def profile(name: str, repeats: int, ref=None, rounds: int = 1) -> dict:
 
 
 def _load_kernels(path: Path):
-    spec = importlib.util.spec_from_file_location("didymosnet_engine_kernels_ref", path)
+    # a submodule of didymosnet.engine, so that its relative imports (..jitcache) resolve
+    spec = importlib.util.spec_from_file_location("didymosnet.engine._kernels_ref", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod  # numba's on-disk cache records the module by name
     spec.loader.exec_module(mod)

@@ -10,6 +10,10 @@ and prints the accuracy (50 % = indistinguishable) and the five largest standard
 (:func:`didymosnet.eval.realism.domain_gap`, the measure of ``benchmarks/realism.py``). Example (session 10):
 
     python benchmarks/realism_sweep.py bennu 12 '{"base": {}, "cap8": {"detail": {"max_per_cell": 8}}}'
+
+``"detail": {"seed": N}`` renders another surface under the same view seed (the views' altitudes can
+shift a little: their minimum follows the surface's relief), e.g. to see how much of a difference between
+two variants is the draw of the surface.
 """
 
 from __future__ import annotations

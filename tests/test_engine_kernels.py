@@ -36,7 +36,9 @@ def test_gemm_uses_the_targets_popcount():
     asm = "\n".join(f.inspect_asm().values())
     target = K.kernel_target()
     cpu = target["cpu_name"]
-    if "AVX-512" in target["popcount"]:
+    if "NEON" in target["popcount"]:  # AArch64: the byte popcount of ASIMD
+        assert re.search(r"\bcnt\s+v\d+\.(8|16)b", asm)
+    elif "AVX-512" in target["popcount"]:
         assert re.search(r"vpopcntd\s+%zmm", asm)  # 32-bit lanes, not widened to 64; 512-bit vectors
     elif "POPCNT" in target["popcount"] or cpu in ("haswell", "skylake", "broadwell", "znver2", "znver3"):
         assert re.search(r"\bpopcnt[lq]?\s", asm) and not re.search(r"vpopcnt", asm)
@@ -58,14 +60,17 @@ def test_gemm_matches_numpy():
 
 
 def test_tsum_is_vectorised():
-    """The float sum runs on vectors of the target: AVX (ymm/zmm) where it has them, SSE (xmm) on x86-64."""
+    """The float sum runs on vectors of the target: AVX (ymm/zmm) where it has them, SSE (xmm) on x86-64,
+    ASIMD on AArch64."""
     from numba import njit
 
     f = njit(K.tsum.py_func, error_model="numpy")
     x = np.ones(1024, np.float32)
     assert f(x, 0, 1024, np.zeros(128, np.float32), False) == 1024
     asm = "\n".join(f.inspect_asm().values())
-    if K.kernel_target()["cpu_name"] in ("x86-64", "generic"):
+    if "NEON" in K.kernel_target()["popcount"]:  # AArch64: 4-lane ASIMD adds
+        assert re.search(r"\bfadd\s+v\d+\.4s", asm)
+    elif K.kernel_target()["cpu_name"] in ("x86-64", "generic"):
         assert re.search(r"\baddps\s.*%xmm", asm)
     else:
         assert re.search(r"vaddps\s.*%[yz]mm", asm)

@@ -151,3 +151,20 @@ def test_campaign_views():
     a = sample_views(shape, 5, np.random.default_rng(7))
     b = sample_views(shape, 5, np.random.default_rng(7), campaign=(), min_altitude=0.0)
     assert all(np.array_equal(x.R, y.R) and np.array_equal(x.t, y.t) for x, y in zip(a, b))
+
+
+def test_detail_seed_override_picks_the_surface(tmp_path):
+    """A ``seed`` in the detail parameters picks the surface (a sweep over surfaces); without one the
+    surface follows the render seed, as before."""
+    import json
+
+    from didymosnet.scenes.render import render_scene
+
+    conf = RenderConf(size=48, shadows=False)
+    a = render_scene("bennu", tmp_path / "a", 1, seed=3, conf=conf, workers=1, progress=False)
+    b = render_scene("bennu", tmp_path / "b", 1, seed=3, conf=conf, workers=1, progress=False, detail_overrides={"seed": 11})
+    ja, jb = (json.loads((d / "scene.json").read_text()) for d in (a, b))
+    assert ja["renderer"]["detail_params"]["seed"] == 3
+    assert jb["renderer"]["detail_params"]["seed"] == 11
+    ia, ib = (sorted((d / "images").iterdir()) for d in (a, b))
+    assert ia[0].read_bytes() != ib[0].read_bytes()

@@ -340,7 +340,9 @@ def render_scene(
         raise UserError(f"--bits must be 8 or 16, got {conf.bits}")
     shape = load_shape(body)
     dkw = {**(conf.detail_params or {}), **(detail_overrides or {})}
-    detail = SurfaceDetail.for_body(shape.name, shape.radius, seed=seed, **dkw) if conf.detail else None
+    # the surface's seed is the render seed unless the detail parameters name their own (a sweep of surfaces)
+    dkw.setdefault("seed", seed)
+    detail = SurfaceDetail.for_body(shape.name, shape.radius, **dkw) if conf.detail else None
     rng = np.random.default_rng([seed, 1])
     views = sample_views(
         shape,
