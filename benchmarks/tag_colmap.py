@@ -131,7 +131,10 @@ def main(argv=None) -> int:
     write_json(a.out, res)
     md = a.out.with_suffix(".md")
     frames_txt = "10 held-out frames 22, 24, …, 40, 45 pairs" if a.frames == "heldout" else "9 demo frames, 36 pairs"
-    md.write_text(f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']}\n\n" + table(rows))
+    md.write_text(
+        f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']} (a FEATURE@FILE row: FILE)\n\n"
+        + table(rows)
+    )
     frames_td.cleanup()
     print(f"wrote {md}")
     return 0

@@ -2,11 +2,14 @@
 
     python scripts/install_weights.py [--runs /work/runs] [--prefix bennu_] [--suffix _v2] [MODEL...]
     python scripts/install_weights.py --run /work/runs/bennu_fast_pm_warm_distill didymosnet_pm
+    python scripts/install_weights.py --run /work/runs/s15_v4_lwf100 didymosnet --name didymosnet_universal \
+        --body all --config-file configs/real/universal_didymosnet_v4_lwf100.yaml
 
 For each model, ``RUNS/<prefix><model><suffix>/model.pt`` (the best-validation weights that
 ``didymosnet train`` writes) is re-saved as ``src/didymosnet/weights/<model>.pt`` with
-``train_body`` and the config file added to its metadata, and the training budget of every
-shipped file is (re)written to ``src/didymosnet/weights/BUDGET.md`` and ``budget.json``.
+``train_body`` and the config file added to its metadata (``--name``: another file name, for a
+second set of weights of the same model, e.g. ``didymosnet_universal``; ``pretrained:NAME`` finds
+it), and the training budget of every shipped file is (re)written to ``src/didymosnet/weights/BUDGET.md`` and ``budget.json``.
 A file over 5 MB (MiB) in float32 (HyNet) is stored in float16; one still over is refused.
 A run whose best epoch was flagged collapsed in its metrics (``collapsed``: too few distinct
 validation descriptors, ``train.validation.descriptor_health``) is refused: it is never shipped.
@@ -38,14 +41,14 @@ def _check_not_collapsed(run: Path, meta: dict) -> None:
         raise SystemExit(f"install_weights: {run}: the run collapsed (too few distinct descriptors); not shipped")
 
 
-def install(run: Path, model: str, body: str, config_file: str | None = None) -> Path:
+def install(run: Path, model: str, body: str, config_file: str | None = None, name: str | None = None) -> Path:
     from didymosnet.models.zoo import build_model, load_weights, save_weights
 
     net = build_model(model)
     meta = load_weights(net, run / "model.pt")
     _check_not_collapsed(run, meta)
     meta.update(train_body=body, run_dir=str(run), config_file=config_file or f"configs/pretrained/{run.name}.yaml")
-    out = save_weights(net.eval(), WDIR / f"{model}.pt", meta=meta)
+    out = save_weights(net.eval(), WDIR / f"{name or model}.pt", meta=meta)
     if out.stat().st_size > MAX_BYTES:  # HyNet: 5.35 MB in float32
         out = save_weights(net.eval(), out, meta=meta, half=True)
     if out.stat().st_size > MAX_BYTES:
@@ -148,16 +151,19 @@ def main(argv=None) -> int:
     ap.add_argument("--body", default="bennu", help="training body recorded in the metadata")
     ap.add_argument("--run", type=Path, help="one run directory (then name exactly one MODEL)")
     ap.add_argument("--config-file", help="config recorded in the metadata (default configs/pretrained/<run>.yaml)")
+    ap.add_argument("--name", help="file name stem in the package (default: MODEL; needs --run)")
     a = ap.parse_args(argv)
     if a.run is not None and len(a.models) != 1:
         raise SystemExit("install_weights: --run needs exactly one MODEL")
+    if a.name is not None and (a.run is None or not a.name.isidentifier() or not a.name.startswith(a.models[0] + "_")):
+        raise SystemExit("install_weights: --name needs --run and must be MODEL_<suffix> (e.g. didymosnet_universal)")
     for m in a.models:
         run = a.run or Path(a.runs) / f"{a.prefix}{m}{a.suffix}"
         if not (run / "model.pt").is_file():
             print(f"{m}: no {run / 'model.pt'}, skipped", file=sys.stderr)
             continue
         try:
-            print(f"{m}: {install(run, m, a.body, a.config_file)}")
+            print(f"{m}: {install(run, m, a.body, a.config_file, a.name)}")
         except UserError as e:  # a corrupt or foreign model.pt: one line, nothing installed
             raise SystemExit(f"install_weights: {e}") from None
     write_record(budget_record())

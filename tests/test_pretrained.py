@@ -4,6 +4,7 @@ patch-matching quality on held-out Eros patches (tests/data/eros_sample.h5, neve
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -13,6 +14,7 @@ from didymosnet.models.zoo import WEIGHTS_DIR, pretrained_path
 from didymosnet.patches.storage import PatchDataset
 
 SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
+UNIVERSAL = "didymosnet_universal"  # DidymosNet on every body + real frames (issue #16), not the default
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -35,6 +37,24 @@ def test_shipped_file_loads(name):
         assert torch.allclose(d.norm(dim=1), torch.ones(3), atol=1e-5)
 
 
+def test_universal_file_resolves_and_loads():
+    from didymosnet.extractors import load_describer
+    from didymosnet.extractors.describer import Unavailable
+    from didymosnet.models.zoo import resolve_weights_path
+
+    p = resolve_weights_path(f"pretrained:{UNIVERSAL}")
+    assert p == WEIGHTS_DIR / f"{UNIVERSAL}.pt" and p.stat().st_size < 5 * 1024 * 1024
+    blob = torch.load(p, map_location="cpu", weights_only=True)
+    assert blob["model"] == "didymosnet" and blob["meta"]["train_body"] == "all"
+    d = load_describer("didymosnet", f"pretrained:{UNIVERSAL}", cache=False)
+    assert d.weights == p
+    x = np.random.default_rng(0).integers(0, 256, (4, 32, 32), dtype=np.uint8)
+    ref = load_describer("didymosnet", cache=False).describe(x)
+    assert d.describe(x).shape == ref.shape and not (d.describe(x) == ref).all()  # other weights
+    with pytest.raises(Unavailable, match="pretrained:nope"):
+        load_describer("didymosnet", "pretrained:nope", cache=False)
+
+
 def test_budget_record_lists_every_file():
     rows = json.loads((WEIGHTS_DIR / "budget.json").read_text())
     files = sorted(p.name for p in WEIGHTS_DIR.glob("*.pt"))
@@ -52,6 +72,8 @@ def eros_fpr95():
     out = {}
     for name in ["sift", *SHIPPED]:
         out[name] = evaluate_dataset(ds, load_patch_model(name), n_pairs=5000, seed=0)["fpr95"]
+    m = load_patch_model("didymosnet", weights=f"pretrained:{UNIVERSAL}")
+    out[UNIVERSAL] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
     return out
 
 
@@ -63,6 +85,8 @@ def test_held_out_fpr95(eros_fpr95, tmp_path):
 
     f = eros_fpr95
     assert f["didymosnet"] < 0.8 * f["sift"], f
+    # the universal net saw other Eros renders (SEED=1 scenes, not these) and beats the Bennu-only one
+    assert f[UNIVERSAL] < f["didymosnet"], f
     assert f["hynet"] <= f["sift"], f
     ds = PatchDataset(SAMPLE)
     torch.manual_seed(0)
@@ -80,3 +104,18 @@ def test_engine_backend_gives_torch_fpr95(name):
     fe = evaluate_dataset(ds, load_patch_model(name, backend="engine"), n_pairs=2000)["fpr95"]
     ft = evaluate_dataset(ds, load_patch_model(name, backend="torch"), n_pairs=2000)["fpr95"]
     assert abs(fe - ft) <= (0.0 if name == "didymosnet_pmp" else 0.05)
+
+
+def test_install_weights_name_needs_a_run_and_the_model_prefix(tmp_path):
+    """`install_weights.py --name` writes a second file of one model, so it refuses to guess: it needs
+    --run, and the name must start with MODEL_ (nothing is written when it refuses)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("install_weights", Path(__file__).parents[1] / "scripts" / "install_weights.py")
+    iw = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(iw)
+    before = sorted(p.name for p in WEIGHTS_DIR.iterdir())
+    for argv in (["didymosnet", "--name", "didymosnet_x"], ["didymosnet", "--run", str(tmp_path), "--name", "hynet_x"]):
+        with pytest.raises(SystemExit, match="--name needs --run"):
+            iw.main(argv)
+    assert sorted(p.name for p in WEIGHTS_DIR.iterdir()) == before

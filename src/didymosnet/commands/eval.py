@@ -34,7 +34,7 @@ def add_arguments(p):
     pp.add_argument("datasets", nargs="+", metavar="DATASET.h5", help="patch files (didymosnet make-patches)")
     pp.add_argument("--models", type=_csv, default=["sift"], help="comma-separated: sift and/or zoo model names")
     g = pp.add_mutually_exclusive_group()
-    g.add_argument("--weights", help="weights file (one learned model only)")
+    g.add_argument("--weights", help="weights file or pretrained:NAME (one learned model only)")
     g.add_argument("--weights-dir", help="directory with <model>.pt (default: the shipped weights)")
     pp.add_argument("--train-body", help="training body of the weights (default: from the weights metadata)")
     pp.add_argument(

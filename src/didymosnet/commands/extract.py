@@ -37,7 +37,11 @@ def add_arguments(p):
     )
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="max keypoints per image (default %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="features .h5 file")
-    p.add_argument("--weights", type=Path, help="weights file for dog+MODEL / fast+MODEL (default: shipped)")
+    p.add_argument(
+        "--weights",
+        type=Path,
+        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+    )
     p.add_argument("--superpoint-weights", type=Path, help="SuperPoint weights (superpoint_v1.pth)")
     p.add_argument("--mask", help=MASK_HELP)
     p.add_argument(

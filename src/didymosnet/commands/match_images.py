@@ -25,7 +25,11 @@ def add_arguments(p):
     p.add_argument("image1", type=Path)
     p.add_argument("--features", default="sift", help="feature name (default sift)")
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="default %(default)s")
-    p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
+    p.add_argument(
+        "--weights",
+        type=Path,
+        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+    )
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")
     p.add_argument("--mask", help=MASK_HELP)

@@ -27,7 +27,11 @@ def add_arguments(p):
     p.add_argument("inputs", nargs="+", metavar="SEQUENCE_DIR|VIDEO|GIF")
     p.add_argument("--features", default="sift", help="feature name (default sift)")
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="default %(default)s")
-    p.add_argument("--weights", type=Path, help="weights for dog+MODEL / fast+MODEL (default: shipped)")
+    p.add_argument(
+        "--weights",
+        type=Path,
+        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+    )
     p.add_argument("--out", type=Path, required=True, help="tracks .h5 file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument("--plot", type=Path, metavar="DIR", help="write DIR/tracks.png")

@@ -150,12 +150,12 @@ def load_patch_model(
     import os
 
     from ..extractors import load_describer
-    from ..extractors.describer import WEIGHTS_DIR
+    from ..extractors.describer import WEIGHTS_DIR, resolve_shipped
 
     from ..models import get_spec
 
     spec = get_spec(name)  # UserError listing the models on a bad name
-    path = Path(weights) if weights else Path(weights_dir or WEIGHTS_DIR) / f"{name}.pt"
+    path = resolve_shipped(weights) if weights else Path(weights_dir or WEIGHTS_DIR) / f"{name}.pt"
     if not path.is_file():
         raise UserError(f"no weights for {name!r}: {path} not found (pass --weights or --weights-dir)")
     if backend in (None, "engine") and not spec.has_binary_layers:

@@ -1,9 +1,10 @@
 """One way from a zoo model name to a patch descriptor: :func:`load_describer`.
 
 Every user of learned descriptors calls it: the ``dog+MODEL`` / ``fast+MODEL`` extractors, the
-patch benchmark (Table 1) and the runtime table (Table 3). It resolves the weights (a file, or
-the shipped ``weights/<model>.pt``), picks the backend (``engine``, the bit-packed runtime, for
-nets with binary layers; ``torch`` FP32 for the others) and, for the engine, keeps the exported
+patch benchmark (Table 1) and the runtime table (Table 3). It resolves the weights (a file,
+``pretrained:NAME`` for the shipped ``weights/NAME.pt``, or by default the shipped
+``weights/<model>.pt``), picks the backend (``engine``, the bit-packed runtime, for nets with
+binary layers; ``torch`` FP32 for the others) and, for the engine, keeps the exported
 ``.dnet`` of a weights file in a cache (``$DIDYMOSNET_CACHE`` or ``~/.cache/didymosnet``), so that
 the next build imports neither torch nor the zoo (issue #18, cold start).
 """
@@ -21,7 +22,7 @@ from ..errors import UserError
 from ..outputs import file_sha16
 from .base import Unavailable
 
-from ..defaults import WEIGHTS_DIR  # the shipped weights, found without importing the torch-based zoo
+from ..defaults import WEIGHTS_DIR, resolve_shipped  # the shipped weights, found without importing the torch-based zoo
 
 BACKENDS = ("engine", "torch")
 
@@ -119,7 +120,7 @@ def load_describer(
     cache: bool = True,
     batch: int = 2048,
 ) -> Describer:
-    """The descriptor of zoo ``model`` with ``weights`` (a file; None: the shipped file).
+    """The descriptor of zoo ``model`` with ``weights`` (a file or ``pretrained:NAME``; None: the shipped file).
 
     ``backend``: "engine" or "torch"; None picks the engine for nets with binary layers.
     ``threads``: engine threads (None: the engine's default). ``allow_random``: without
@@ -133,9 +134,9 @@ def load_describer(
         p = WEIGHTS_DIR / f"{model}.pt"
         weights = p if p.is_file() else None
     else:
-        weights = Path(weights)
+        ref, weights = str(weights), resolve_shipped(weights)
         if not weights.is_file():
-            raise Unavailable(f"weights not found: {weights}")
+            raise Unavailable(f"weights not found: {ref}")
     if cache and weights is not None and backend in (None, "engine") and model.isidentifier():
         d = _from_cache(model, weights, threads)
         if d is not None:

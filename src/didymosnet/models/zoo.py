@@ -173,12 +173,17 @@ HEAD_PREFIXES = ("head.", "head_norm.")
 
 
 def resolve_weights_path(ref) -> Path:
-    """``"pretrained:NAME"`` → the shipped file of NAME; anything else is a path."""
+    """``"pretrained:NAME"`` → the shipped file ``NAME.pt`` (NAME: a zoo model, or a second shipped
+    set of a model's weights such as ``didymosnet_universal``); anything else is a path."""
+    from ..defaults import resolve_shipped
+
     ref = str(ref)
     if ref.startswith("pretrained:"):
         name = ref.split(":", 1)[1]
-        get_spec(name)
-        return pretrained_path(name)
+        p = resolve_shipped(ref)
+        if not p.is_file():
+            get_spec(name)  # UserError listing the models on a bad name
+        return p
     return Path(ref)
 
 
