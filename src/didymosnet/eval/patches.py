@@ -150,7 +150,7 @@ def load_patch_model(
     import os
 
     from ..extractors import load_describer
-    from ..extractors.describer import WEIGHTS_DIR, resolve_shipped
+    from ..defaults import WEIGHTS_DIR, resolve_shipped
 
     from ..models import get_spec
 

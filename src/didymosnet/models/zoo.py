@@ -26,7 +26,7 @@ from pathlib import Path
 
 import torch
 
-from ..defaults import WEIGHTS_DIR  # the shipped weights
+from ..defaults import WEIGHTS_DIR, resolve_shipped  # the shipped weights
 from ..errors import UserError
 from .descriptor import ConvSpec, DescriptorNet, NetSpec
 
@@ -175,8 +175,6 @@ HEAD_PREFIXES = ("head.", "head_norm.")
 def resolve_weights_path(ref) -> Path:
     """``"pretrained:NAME"`` → the shipped file ``NAME.pt`` (NAME: a zoo model, or a second shipped
     set of a model's weights such as ``didymosnet_universal``); anything else is a path."""
-    from ..defaults import resolve_shipped
-
     ref = str(ref)
     if ref.startswith("pretrained:"):
         name = ref.split(":", 1)[1]
