@@ -1,10 +1,10 @@
-# Universal DidymosNet, fourth try (issue #16; session 15): v3 plus self-distillation from the
-# shipped Bennu-only net ("learning without forgetting", Li & Hoiem, ECCV 2016): the distillation term
+# Universal DidymosNet, fourth try (issue #16; session 15): v3 plus self-distillation from the shipped
+# Bennu-only net ("learning without forgetting", Li & Hoiem, ECCV 2016): the distillation term
 # (docs/training.md, "Binary nets") with the shipped DidymosNet as teacher, weight 100. At the warm start
-# only the head's training dropout separates student from teacher, and the term grows as the student's distances drift from the teacher's, so the
-# run can learn the other bodies while it is held near what the Bennu-only net does well. v2 and v3
-# lost on 67P SIFT and Itokawa SIFT; that is what this term is for. Ablation: weight 0 and 100 (this
-# file: 100), side by side at 1 thread; weight 0 is v3 on this data.
+# only the head's training dropout separates student from teacher, and the term grows as the student's
+# distances drift from the teacher's, so the run can learn the other bodies while it is held near what the
+# Bennu-only net does well. v2 and v3 lost on 67P SIFT and Itokawa SIFT; that is what this term is for.
+# Ablation: weight 0 and 100 (this file: 100), side by side at 1 thread; weight 0 is v3 on this data.
 # Data (outside the repo; commands in docs/training.md, "Session 15 runs"):
 #   /work/data/bennu1/bennu_{sift,fast}.h5       one 60-image Bennu chunk, SEED=0 (the first chunk of
 #                                               the shipped net's training build)
