@@ -1,14 +1,16 @@
 """Real-image SfM check: the bundled OSIRIS-REx TAG frames through extract → match → to-colmap → pycolmap.
 
-    python benchmarks/tag_colmap.py [--frames heldout|demo] [--features sift,orb,dog+didymosnet@W.pt,...]
+    python benchmarks/tag_colmap.py [--frames heldout|heldout_odd|demo] [--features sift,orb,dog+didymosnet@W.pt,...]
                                     [--masks tag,none] [--weights-dir DIR] [--n-features 2000]
                                     [--out benchmarks/results/tag_colmap.json]
 
 Frames: ``heldout`` (default) = the 10 held-out frames 22, 24, …, 40 of the bundled TAG sequence
 (``didymosnet.data.TAG_HELDOUT_FRAMES``; no shipped weights train on frames after 17, see
-src/didymosnet/data/orex_tag_sequence/SOURCES.md); ``demo`` = the 9 demo frames 0, 5, …, 40
+src/didymosnet/data/orex_tag_sequence/SOURCES.md); ``heldout_odd`` = the other 10 frames of that part,
+23, 25, …, 41 (``TAG_HELDOUT_ODD_FRAMES``, a second held-out set); ``demo`` = the 9 demo frames 0, 5, …, 40
 (``didymosnet.data.tag_frames``; frames 0–17 of them are training frames of the real-image weights).
-A feature ``NAME@FILE`` uses that weights file (reported as ``NAME@<file name>``).
+A feature ``NAME@FILE`` uses that weights file (reported as ``NAME@<file name>``); a dog+/fast+ feature
+without one loads the user tools' default (``didymosnet.defaults.tool_weights``), named in brackets.
 
 For each feature and mask: `extract` (the library call of the command) on the 400×400
 SamCam frames, exhaustive `match` with F-RANSAC verification
@@ -38,15 +40,16 @@ FEATURES = ["sift", "orb", "dog+didymosnet", "fast+didymosnet_pm", "fast+didymos
 
 def frame_dir(which: str, work: Path) -> Path:
     """The folder of the frames to use: the bundled demo folder, or the held-out frames written as PNG."""
-    from didymosnet.data import TAG_DIR, TAG_HELDOUT_FRAMES, tag_sequence
+    from didymosnet.data import TAG_DIR, TAG_HELDOUT_FRAMES, TAG_HELDOUT_ODD_FRAMES, tag_sequence
 
     if which == "demo":
         return TAG_DIR
     import cv2
 
-    d = work / "heldout"
+    frames = TAG_HELDOUT_ODD_FRAMES if which == "heldout_odd" else TAG_HELDOUT_FRAMES
+    d = work / which
     d.mkdir(parents=True, exist_ok=True)
-    for k, img in zip(TAG_HELDOUT_FRAMES, tag_sequence(TAG_HELDOUT_FRAMES)):
+    for k, img in zip(frames, tag_sequence(frames)):
         cv2.imwrite(str(d / f"tag_{k:02d}.png"), img)
     return d
 
@@ -82,8 +85,9 @@ def table(rows: list[dict]) -> str:
         if "error" in r:
             lines.append(f"| {r['feature']} | {r['mask']} | n/a ({r['error']}) | | | | |")
             continue
+        name = r["feature"] + (f" [{r['weights_file']}]" if r.get("weights_file") and "@" not in r["feature"] else "")
         lines.append(
-            f"| {r['feature']} | {r['mask']} | {r['mean_putative']:.0f} | {r['mean_inliers']:.0f} | "
+            f"| {name} | {r['mask']} | {r['mean_putative']:.0f} | {r['mean_inliers']:.0f} | "
             f"{r['registered']}/{r['frames']} | {r['points']} | {r['mean_track_length']:.2f} |"
         )
     return "\n".join(lines) + "\n"
@@ -94,7 +98,7 @@ def main(argv=None) -> int:
     from didymosnet.machine import machine_description
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", choices=("heldout", "demo"), default="heldout")
+    ap.add_argument("--frames", choices=("heldout", "heldout_odd", "demo"), default="heldout")
     ap.add_argument("--features", default=",".join(FEATURES))
     ap.add_argument("--masks", default="tag,none")
     ap.add_argument("--n-features", type=int, default=2000)
@@ -112,6 +116,11 @@ def main(argv=None) -> int:
         if weights is None and "+" in feat and a.weights_dir is not None:
             weights = a.weights_dir / f"{feat.split('+', 1)[1]}.pt"
         label = f"{feat}@{weights.name}" if wfile else feat
+        used = None  # the weights file a dog+/fast+ feature loads (the user tools' default if none given)
+        if "+" in feat:
+            from didymosnet.defaults import resolve_shipped, tool_weights
+
+            used = (resolve_shipped(weights) if weights is not None else tool_weights(feat.split("+", 1)[1])).name
         for mask in [m for m in a.masks.split(",") if m]:
             with tempfile.TemporaryDirectory() as td:
                 try:
@@ -119,6 +128,7 @@ def main(argv=None) -> int:
                 except UserError as e:
                     r = {"feature": feat, "mask": mask, "error": str(e)}
             r["feature"] = label
+            r["weights_file"] = used
             r["frames_set"] = a.frames
             rows.append(r)
             print(table([r]).splitlines()[-1], flush=True)
@@ -130,7 +140,11 @@ def main(argv=None) -> int:
     }
     write_json(a.out, res)
     md = a.out.with_suffix(".md")
-    frames_txt = "10 held-out frames 22, 24, …, 40, 45 pairs" if a.frames == "heldout" else "9 demo frames, 36 pairs"
+    frames_txt = {
+        "heldout": "10 held-out frames 22, 24, …, 40, 45 pairs",
+        "heldout_odd": "10 held-out frames 23, 25, …, 41, 45 pairs",
+        "demo": "9 demo frames, 36 pairs",
+    }[a.frames]
     md.write_text(
         f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']} (a FEATURE@FILE row: FILE)\n\n"
         + table(rows)

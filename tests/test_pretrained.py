@@ -14,7 +14,7 @@ from didymosnet.models.zoo import WEIGHTS_DIR, pretrained_path
 from didymosnet.patches.storage import PatchDataset
 
 SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
-UNIVERSAL = "didymosnet_universal"  # DidymosNet on every body + real frames (issue #16), not the default
+UNIVERSAL = "didymosnet_universal"  # DidymosNet on every body + real frames (issue #16): the user tools' default
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -49,10 +49,25 @@ def test_universal_file_resolves_and_loads():
     d = load_describer("didymosnet", f"pretrained:{UNIVERSAL}", cache=False)
     assert d.weights == p
     x = np.random.default_rng(0).integers(0, 256, (4, 32, 32), dtype=np.uint8)
-    ref = load_describer("didymosnet", cache=False).describe(x)
+    ref = load_describer("didymosnet", "pretrained:didymosnet", cache=False).describe(x)
     assert d.describe(x).shape == ref.shape and not (d.describe(x) == ref).all()  # other weights
     with pytest.raises(Unavailable, match="pretrained:nope"):
         load_describer("didymosnet", "pretrained:nope", cache=False)
+
+
+def test_user_tools_default_to_universal_tables_to_bennu_only():
+    """The user tools load the universal file for DidymosNet; Table 1 / Table 2 keep the Bennu-only ones."""
+    from didymosnet.eval.stereo import _extractor_or_reason
+    from didymosnet.extractors import load_describer, make_extractor
+
+    bennu, universal = WEIGHTS_DIR / "didymosnet.pt", WEIGHTS_DIR / f"{UNIVERSAL}.pt"
+    assert load_describer("didymosnet", cache=False).weights == universal
+    assert make_extractor("dog+didymosnet", 100).describer.weights == universal
+    assert load_describer("didymosnet_pm", cache=False).weights == WEIGHTS_DIR / "didymosnet_pm.pt"
+    assert make_extractor("dog+didymosnet", 100, weights="pretrained:didymosnet").describer.weights == bennu
+    assert load_patch_model("didymosnet").weights == bennu  # eval patches (Table 1)
+    ext, why = _extractor_or_reason("dog+didymosnet", 100)  # eval stereo (Table 2)
+    assert why is None and ext.describer.weights == bennu
 
 
 def test_budget_record_lists_every_file():

@@ -12,6 +12,17 @@ MAX_SIDE = 2048  # px; larger images are downscaled (INTER_AREA) before detectio
 DEMO_N_FEATURES = 1000  # keypoints per image of `didymosnet demo` (its documented protocol)
 RANSAC_PX = 5.0  # px: the RANSAC threshold of match, match-images and track (features.geometry.verify)
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"  # the shipped <model>.pt files
+#: Shipped file (a ``WEIGHTS_DIR`` stem) that the user tools (extract, match-images, track, demo,
+#: ``load_describer`` and ``make_extractor``) load for a zoo model when no weights are given: the
+#: universal DidymosNet (every body + real frames; issue #16, docs/evaluation.md "Session 16").
+#: Models not named here load ``<model>.pt``. The paper-protocol evaluations (``eval patches``
+#: = Table 1, ``eval stereo`` = Table 2) load ``<model>.pt``, the Bennu-only files.
+TOOL_WEIGHTS = {"didymosnet": "didymosnet_universal"}
+
+
+def tool_weights(model: str) -> Path:
+    """The shipped weights file the user tools load for zoo ``model`` (:data:`TOOL_WEIGHTS`; may not exist)."""
+    return WEIGHTS_DIR / f"{TOOL_WEIGHTS.get(model, model)}.pt"
 
 
 def resolve_shipped(ref) -> Path:

@@ -79,6 +79,10 @@ def default_of(obj, name: str):
     return inspect.signature(obj).parameters[name].default
 
 
+WEIGHTS_HELP = (
+    "weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped file of the user tools, "
+    "pretrained:didymosnet_universal for didymosnet, else MODEL.pt; pretrained:didymosnet = the Bennu-only net)"
+)
 MASK_HELP = (
     "mask image (nonzero = use), 'tag' (the built-in TAGSAM arm mask) or 'none'; default: 'tag' for "
     "the bundled TAG data, else none (the same rule in extract, match-images and track)"

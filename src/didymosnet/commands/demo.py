@@ -12,7 +12,7 @@ frames of Bennu, match consecutive frames (mutual NN), verify with a fundamental
 and print keypoints, putative matches, inliers, inlier ratio and extraction time per image. Writes
 demo_matches.png, demo_tracks.png and results.json to --out. Then renders a 2-image Bennu scene (256 px)
 and scores the matches by ground truth (demo_matches_gt.png, lines green = correct); --no-render skips it.
-DidymosNet rows use the shipped weights; without them they are skipped with a message (or use
+DidymosNet rows use the shipped weights (the universal DidymosNet); without them they are skipped with a message (or use
 --weights FILE). Times are warm (one untimed extraction first). No network access needed."""
 EPILOG = """\
 examples:
@@ -26,7 +26,9 @@ from ._args import positive_int
 
 def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("didymosnet-demo"), help="output folder (default ./didymosnet-demo)")
-    p.add_argument("--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: shipped)")
+    p.add_argument(
+        "--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: pretrained:didymosnet_universal)"
+    )
     p.add_argument("--n-features", type=positive_int, default=DEMO_N_FEATURES, help="keypoints per image (default %(default)s)")
     p.add_argument("--fast", action="store_true", help="3 frames, 500 keypoints (CI smoke test)")
     p.add_argument(

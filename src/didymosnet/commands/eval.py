@@ -65,7 +65,9 @@ def add_arguments(p):
     sp.add_argument("--json", metavar="OUT", required=True, help="results JSON; the feature cache goes next to it")
     sp.add_argument("--table", metavar="OUT.md", help="Markdown table (default: OUT with .md)")
     sp.add_argument("--plots", metavar="DIR", help="write qualitative figures (Figures 3-4 style) here")
-    sp.add_argument("--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: shipped)")
+    sp.add_argument(
+        "--weights-dir", help="directory with <model>.pt for dog+/fast+ features (default: the shipped Bennu-only files)"
+    )
     sp.add_argument("--superpoint-weights", metavar="FILE", help="SuperPoint weights; without, SuperPoint is n/a")
     sp.add_argument(
         "--max-pairs",

@@ -23,7 +23,7 @@ examples:
 
 
 from ..defaults import MAX_SIDE, N_FEATURES
-from ._args import MASK_HELP, max_side, positive_int, resolve_mask
+from ._args import MASK_HELP, WEIGHTS_HELP, max_side, positive_int, resolve_mask
 
 
 def add_arguments(p):
@@ -40,7 +40,7 @@ def add_arguments(p):
     p.add_argument(
         "--weights",
         type=Path,
-        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+        help=WEIGHTS_HELP,
     )
     p.add_argument("--superpoint-weights", type=Path, help="SuperPoint weights (superpoint_v1.pth)")
     p.add_argument("--mask", help=MASK_HELP)

@@ -17,7 +17,7 @@ example:
   didymosnet match-images $d/tag_00.png $d/tag_05.png --features sift --mask tag --plot pair.png --json pair.json"""
 
 from ..defaults import N_FEATURES, RANSAC_PX
-from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
+from ._args import MASK_HELP, WEIGHTS_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
 def add_arguments(p):
@@ -28,7 +28,7 @@ def add_arguments(p):
     p.add_argument(
         "--weights",
         type=Path,
-        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+        help=WEIGHTS_HELP,
     )
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")

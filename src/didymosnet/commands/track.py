@@ -20,7 +20,7 @@ example (the bundled TAG descent frames; an animated GIF or a video works too):
 
 
 from ..defaults import N_FEATURES, RANSAC_PX
-from ._args import MASK_HELP, positive_float, positive_int, ratio, resolve_mask
+from ._args import MASK_HELP, WEIGHTS_HELP, positive_float, positive_int, ratio, resolve_mask
 
 
 def add_arguments(p):
@@ -30,7 +30,7 @@ def add_arguments(p):
     p.add_argument(
         "--weights",
         type=Path,
-        help="weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped MODEL.pt)",
+        help=WEIGHTS_HELP,
     )
     p.add_argument("--out", type=Path, required=True, help="tracks .h5 file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")

@@ -23,6 +23,8 @@ TAG_GIF_SHA256 = "10fb5317e88bc23ea3b676c9e756dbadd54120a3f2369744596bd922afc1e4
 TAG_TRAIN_FRAMES = tuple(range(0, 18))
 #: Held-out frames for evaluation: every second frame of 22–41 (18–21 are an unused gap).
 TAG_HELDOUT_FRAMES = tuple(range(22, 42, 2))
+#: A second held-out set: the other half of 22–41 (23, 25, …, 41); first used in session 16.
+TAG_HELDOUT_ODD_FRAMES = tuple(range(23, 42, 2))
 DATASETS = {"tag": TAG_DIR, "near_msi": NEAR_MSI_DIR, "tag_gif": TAG_GIF}
 
 

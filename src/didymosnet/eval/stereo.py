@@ -371,11 +371,15 @@ def _unavailable(scene, feature, n, reason, n_images=None) -> dict:
 
 def _extractor_or_reason(feature: str, n: int, weights_dir=None, superpoint_weights=None):
     """(extractor, None), or (None, reason) when it is unavailable here (missing weights or
-    optional package: a record with ``"available": false``); UserError for a bad name."""
+    optional package: a record with ``"available": false``); UserError for a bad name.
+    ``weights_dir`` None: the shipped ``<model>.pt`` (the paper-protocol, Bennu-only files of Table 2,
+    not the user tools' default :data:`didymosnet.defaults.TOOL_WEIGHTS`)."""
+    from ..defaults import WEIGHTS_DIR
     from ..extractors import Unavailable, make_extractor as build
 
     try:
-        return build(feature, n, weights_dir=weights_dir, superpoint_weights=superpoint_weights), None
+        wd = WEIGHTS_DIR if weights_dir is None else weights_dir
+        return build(feature, n, weights_dir=wd, superpoint_weights=superpoint_weights), None
     except Unavailable as e:
         return None, str(e)
 

@@ -2,11 +2,12 @@
 
 Every user of learned descriptors calls it: the ``dog+MODEL`` / ``fast+MODEL`` extractors, the
 patch benchmark (Table 1) and the runtime table (Table 3). It resolves the weights (a file,
-``pretrained:NAME`` for the shipped ``weights/NAME.pt``, or by default the shipped
-``weights/<model>.pt``), picks the backend (``engine``, the bit-packed runtime, for nets with
-binary layers; ``torch`` FP32 for the others) and, for the engine, keeps the exported
-``.dnet`` of a weights file in a cache (``$DIDYMOSNET_CACHE`` or ``~/.cache/didymosnet``), so that
-the next build imports neither torch nor the zoo (issue #18, cold start).
+``pretrained:NAME`` for the shipped ``weights/NAME.pt``, or by default the user tools' shipped file,
+:func:`didymosnet.defaults.tool_weights`; Table 1 passes the Bennu-only ``weights/<model>.pt``),
+picks the backend (``engine``, the bit-packed runtime, for nets with binary layers; ``torch`` FP32
+for the others) and, for the engine, keeps the exported ``.dnet`` of a weights file in a cache
+(``$DIDYMOSNET_CACHE`` or ``~/.cache/didymosnet``), so that the next build imports neither torch nor
+the zoo (issue #18, cold start).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ..errors import UserError
 from ..outputs import file_sha16
 from .base import Unavailable
 
-from ..defaults import WEIGHTS_DIR, resolve_shipped  # the shipped weights, found without importing the torch-based zoo
+from ..defaults import resolve_shipped, tool_weights  # the shipped weights, found without importing the torch-based zoo
 
 BACKENDS = ("engine", "torch")
 
@@ -120,7 +121,9 @@ def load_describer(
     cache: bool = True,
     batch: int = 2048,
 ) -> Describer:
-    """The descriptor of zoo ``model`` with ``weights`` (a file or ``pretrained:NAME``; None: the shipped file).
+    """The descriptor of zoo ``model`` with ``weights`` (a file or ``pretrained:NAME``; None: the shipped
+    file of the user tools, :func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal.pt`` for
+    ``didymosnet``, else ``<model>.pt``).
 
     ``backend``: "engine" or "torch"; None picks the engine for nets with binary layers.
     ``threads``: engine threads (None: the engine's default). ``allow_random``: without
@@ -131,7 +134,7 @@ def load_describer(
     if backend not in (None, *BACKENDS):
         raise UserError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
     if weights is None:
-        p = WEIGHTS_DIR / f"{model}.pt"
+        p = tool_weights(model)
         weights = p if p.is_file() else None
     else:
         ref, weights = str(weights), resolve_shipped(weights)
