@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from didymosnet.cli import main
-from didymosnet.data import TAG_GIF, TAG_GIF_SHA256, TAG_HELDOUT_FRAMES, TAG_TRAIN_FRAMES, tag_sequence
+from didymosnet.data import TAG_GIF, TAG_GIF_SHA256, TAG_HELDOUT_FRAMES, TAG_HELDOUT_ODD_FRAMES, TAG_TRAIN_FRAMES, tag_sequence
 from didymosnet.errors import UserError
 from didymosnet.patches import ConcatPatches, PairSampler, PatchDataset
 from didymosnet.patches import homographic as H
@@ -20,7 +20,8 @@ def test_tag_split_is_disjoint_with_a_gap_and_the_gif_is_intact():
     import hashlib
 
     assert hashlib.sha256(TAG_GIF.read_bytes()).hexdigest() == TAG_GIF_SHA256
-    assert max(TAG_TRAIN_FRAMES) + 4 < min(TAG_HELDOUT_FRAMES)
+    assert max(TAG_TRAIN_FRAMES) + 4 < min(TAG_HELDOUT_FRAMES) < min(TAG_HELDOUT_ODD_FRAMES)
+    assert not set(TAG_HELDOUT_FRAMES) & set(TAG_HELDOUT_ODD_FRAMES) and max(TAG_HELDOUT_ODD_FRAMES) == 41
     fr = tag_sequence([0, 41])
     assert len(fr) == 2 and fr[0].shape == (400, 400) and fr[0].dtype == np.uint8
 
