@@ -135,3 +135,19 @@ def test_make_extractor_weights_rules(tmp_path):
         make_extractor("orb", 100, weights=tmp_path / "w.pt")
     with pytest.raises(Unavailable, match="weights not found"):
         make_extractor("fast+didymosnet_pm", 100, weights_dir=tmp_path)
+
+
+def test_dog_starts_at_octave_0_on_large_frames_and_is_the_full_pyramid_on_small_ones(img):
+    """``dog+`` = DoG from octave 0 where that finds the requested count (an upsampled 1024² TAG frame
+    at 300), else OpenCV's full pyramid (the 400² frame at 1500); ``dogf+`` is always the full one."""
+    import cv2
+
+    from didymosnet.features.detect import detect_sift
+
+    big = cv2.resize(img, (1024, 1024), interpolation=cv2.INTER_CUBIC)
+    for image, n, octave0 in ((big, 300, True), (img, 1500, False)):
+        dog = get_extractor("dog+didymosnet", n_features=n)(image).keypoints
+        dogf = get_extractor("dogf+didymosnet", n_features=n)(image).keypoints
+        full = detect_sift(image, n)
+        assert np.array_equal(dogf.xy, full.select(np.arange(len(dogf))).xy)
+        assert (dog.octave.min() >= 0) == octave0 and np.array_equal(dog.xy, dogf.xy) != octave0

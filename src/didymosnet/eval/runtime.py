@@ -46,8 +46,9 @@ ROWS = (
     ("xfeat", "dense", "xfeat", None),
     ("superpoint", "dense", "superpoint", None),
     ("dog+hynet", "sift", "torch", "hynet"),
-    ("dog+didymosnet", "sift", "engine", "didymosnet"),
-    ("dog+didymosnet (torch)", "sift", "torch", "didymosnet"),
+    ("dog+didymosnet", "doga", "engine", "didymosnet"),
+    ("dogf+didymosnet", "sift", "engine", "didymosnet"),
+    ("dog+didymosnet (torch)", "doga", "torch", "didymosnet"),
     ("dog0+didymosnet", "dog0", "engine", "didymosnet"),
     ("fast+didymosnet_pm", "fast", "engine", "didymosnet_pm"),
     ("fast+didymosnet_pm (torch)", "fast", "torch", "didymosnet_pm"),
@@ -129,8 +130,8 @@ class _Row:
     def detect(self, img, n):
         from ..features.detect import detect_fast, detect_sift
 
-        if self.detector == "dog0":  # DoG from octave 0 (extractors.patchnet.DETECTORS)
-            kp = detect_sift(img, n, first_octave=0)
+        if self.detector in ("dog0", "doga"):  # DoG from octave 0 / auto (extractors.patchnet.DETECTORS)
+            kp = detect_sift(img, n, first_octave=0 if self.detector == "dog0" else "auto")
         else:
             kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n)
         return kp.select(np.arange(min(n, len(kp))))
@@ -330,6 +331,7 @@ def ratios(res: dict) -> dict:
     for a, b in (
         ("fast+didymosnet_pmp", "sift"),
         ("dog+didymosnet", "sift"),
+        ("dogf+didymosnet", "sift"),
         ("dog0+didymosnet", "sift"),
         ("xfeat", "fast+didymosnet_pmp"),
         ("fast+didymosnet_pm", "sift"),

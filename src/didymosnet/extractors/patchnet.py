@@ -10,11 +10,16 @@ from ..features.detect import detect_fast, detect_sift
 from .base import N_FEATURES, Extractor, Features, limit
 from .describer import load_describer
 
-#: name prefix → (features.detect detector, its options). ``dog0``: DoG from the image's own
-#: resolution (no 2× upsampled octave; about 4× faster detection, other keypoints: docs/engine.md).
-#: ``doga``: octave 0 where it finds the requested count, else the full pyramid (``first_octave="auto"``).
+#: name prefix → (features.detect detector, its options). ``dog`` (since session 16): DoG from
+#: octave 0 where that alone finds the requested count (large frames), else exactly the full
+#: pyramid of OpenCV and the paper, from the image upsampled 2× (``first_octave="auto"``; on the
+#: 384 px stereo renders and the 400 px TAG frames it is the full pyramid; docs/engine.md,
+#: "Session 16"). ``dogf``: always the full pyramid (``dog`` until session 15). ``dog0``: always
+#: octave 0 (about 4× faster detection, other keypoints). ``doga``: the same as ``dog`` (its name
+#: from session 11 to 15, kept for old commands).
 DETECTORS = {
-    "dog": ("sift", {}),
+    "dog": ("sift", {"first_octave": "auto"}),
+    "dogf": ("sift", {}),
     "dog0": ("sift", {"first_octave": 0}),
     "doga": ("sift", {"first_octave": "auto"}),
     "fast": ("fast", {}),
@@ -44,7 +49,7 @@ class PatchNet(Extractor):
         super().__init__(name, **conf)
         det, _, model = name.partition("+")
         if det not in DETECTORS:
-            raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL, dog0+MODEL or fast+MODEL")
+            raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL, dogf+MODEL, dog0+MODEL or fast+MODEL")
         self.detector, self._det_kw = DETECTORS[det]
         self.model_name = model
         c = self.conf
