@@ -248,3 +248,14 @@ def test_simhash_row_is_binary_and_uses_the_float_net(tmp_path):
     assert ep.evaluate_patches([path], ["simhash"], weights_dir=tmp_path / "empty", n_pairs=50)["unavailable"]
     with pytest.raises(UserError, match="not a folder"):  # a missing folder is an error, not an n/a row
         ep.evaluate_patches([path], ["simhash"], weights_dir=tmp_path / "none", n_pairs=50)
+
+
+def test_training_body_of_a_mixture_of_patch_files():
+    """A net trained on a list of patch files (the trainer stores its repr) is labelled by their one
+    body, or ``all`` for several, never by the last file's name."""
+    one = str(["/d/bennu_sift.h5", "/d/bennu_fast.h5"])
+    many = str(["/d/bennu_sift.h5", "/d/eros_fast.h5", "/d/near_fast.h5"])
+    assert ep._body_from_meta({"train_file": one}) == "bennu"
+    assert ep._body_from_meta({"train_file": many}) == "all"
+    assert ep._body_from_meta({"train_file": "/d/eros_sift.h5"}) == "eros"
+    assert ep._body_from_meta({"train_body": "itokawa", "train_file": many}) == "itokawa"

@@ -80,6 +80,15 @@ def _body_from_meta(meta: dict) -> str | None:
     f = meta.get("train_file")
     if not f:
         return None
+    if str(f).startswith("["):  # a mixture of patch files (the trainer stores the list's repr)
+        import ast
+
+        try:
+            files = [str(x) for x in ast.literal_eval(str(f))]
+        except (ValueError, SyntaxError):
+            files = []
+        bodies = {_body_from_meta({"train_file": x}) for x in files}
+        return bodies.pop() if len(bodies) == 1 else ("all" if bodies else None)
     p = Path(str(f))
     if p.is_file():
         try:
