@@ -162,22 +162,25 @@ class _Row:
                 desc = sample_descriptors(kp, dmap).numpy()
             t2 = time.perf_counter()
             return {"detect_ms": t_dense + (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t2 - t1) * 1e3}, desc
-        if self.describer in ("sift", "orb"):  # OpenCV end to end (SIFT's descriptor needs its packed octaves)
+        if self.describer in ("sift", "orb"):  # OpenCV end to end: one detectAndCompute (one pyramid)
             import cv2
 
+            def make():
+                if self.describer == "sift":
+                    return cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True)
+                return cv2.ORB_create(nfeatures=n)
+
             t0 = time.perf_counter()
-            cvf = (
-                cv2.SIFT_create(nfeatures=n, enable_precise_upscale=True)
-                if self.describer == "sift"
-                else cv2.ORB_create(nfeatures=n)
-            )
-            kps = cvf.detect(img, None)[:n]
+            make().detect(img, None)  # detection alone, for the det/desc split only
             t1 = time.perf_counter()
-            _, desc = cvf.compute(img, kps)
-            t3 = time.perf_counter()
+            _, desc = make().detectAndCompute(img, None)
+            t2 = time.perf_counter()
             if desc is None:
                 desc = np.zeros((0, 128), np.float32) if self.describer == "sift" else np.zeros((0, 32), np.uint8)
-            return {"detect_ms": (t1 - t0) * 1e3, "extract_ms": 0.0, "describe_ms": (t3 - t1) * 1e3}, desc
+            total, det = (t2 - t1) * 1e3, (t1 - t0) * 1e3
+            # det + desc = detectAndCompute's time (a separate detect() + compute() builds the pyramid twice:
+            # about 1.3× slower for SIFT on the 1024² frame, the baseline of this table until session 16)
+            return {"detect_ms": min(det, total), "extract_ms": 0.0, "describe_ms": max(0.0, total - det)}, desc
         if self.describer == "xfeat":  # one dense network pass gives keypoints and descriptors
             self.net.conf["n_features"] = n
             t0 = time.perf_counter()

@@ -20,11 +20,11 @@ class SIFT(Extractor):
         n = int(self.conf["n_features"])
         sift = cv2.SIFT_create(nfeatures=n, contrastThreshold=self.conf["contrast_threshold"], enable_precise_upscale=True)
         m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
-        cvk = sorted(sift.detect(img, m), key=lambda k: -k.response)[: n or None]
-        if len(cvk) == 0:
+        cvk, desc = sift.detectAndCompute(img, m)  # one pyramid (detect() then compute() builds it twice)
+        if len(cvk) == 0 or desc is None:
             return self.empty()
-        cvk, desc = sift.compute(img, cvk)  # needs OpenCV's packed octave, so detect here
-        kp = Keypoints.from_cv(cvk, "sift")
-        desc = np.asarray(desc, np.float32)
+        order = sorted(range(len(cvk)), key=lambda i: -cvk[i].response)[: n or None]  # stable, as before
+        kp = Keypoints.from_cv([cvk[i] for i in order], "sift")
+        desc = np.asarray(desc, np.float32)[order]
         desc /= np.maximum(np.linalg.norm(desc, axis=1, keepdims=True), 1e-12)
         return Features(kp, desc)
