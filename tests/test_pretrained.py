@@ -15,6 +15,7 @@ from didymosnet.patches.storage import PatchDataset
 
 SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
 UNIVERSAL = "didymosnet_universal"  # DidymosNet on every body + real frames (issue #16): the user tools' default
+UNIVERSAL_PM = "didymosnet_pm_universal"  # DidymosNet± on the same mix (session 16): shipped, not the default
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -89,6 +90,8 @@ def eros_fpr95():
         out[name] = evaluate_dataset(ds, load_patch_model(name), n_pairs=5000, seed=0)["fpr95"]
     m = load_patch_model("didymosnet", weights=f"pretrained:{UNIVERSAL}")
     out[UNIVERSAL] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
+    m = load_patch_model("didymosnet_pm", weights=f"pretrained:{UNIVERSAL_PM}")
+    out[UNIVERSAL_PM] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
     return out
 
 
@@ -102,6 +105,7 @@ def test_held_out_fpr95(eros_fpr95, tmp_path):
     assert f["didymosnet"] < 0.8 * f["sift"], f
     # the universal net saw other Eros renders (SEED=1 scenes, not these) and beats the Bennu-only one
     assert f[UNIVERSAL] < f["didymosnet"], f
+    assert f[UNIVERSAL_PM] < f["didymosnet_pm"], f  # likewise the universal ± (session 16)
     assert f["hynet"] <= f["sift"], f
     ds = PatchDataset(SAMPLE)
     torch.manual_seed(0)
