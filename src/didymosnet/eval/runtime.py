@@ -39,16 +39,17 @@ DEFAULT_IMAGE = Path(
 )
 IMAGE_SIDE = 1024
 
-#: (row name, detector, describer, model): describer ∈ sift | orb | xfeat | superpoint | torch | engine.
+#: (row name, detector, describer, model): describer ∈ sift | orb | xfeat | superpoint | torch | engine;
+#: detector: for the torch and engine rows a key of extractors.patchnet.DETECTORS (the extractors' own), else a label.
 ROWS = (
     ("sift", "sift", "sift", None),
     ("orb", "fast", "orb", None),
     ("xfeat", "dense", "xfeat", None),
     ("superpoint", "dense", "superpoint", None),
-    ("dog+hynet", "sift", "torch", "hynet"),
-    ("dog+didymosnet", "doga", "engine", "didymosnet"),
-    ("dogf+didymosnet", "sift", "engine", "didymosnet"),
-    ("dog+didymosnet (torch)", "doga", "torch", "didymosnet"),
+    ("dog+hynet", "dog", "torch", "hynet"),
+    ("dog+didymosnet", "dog", "engine", "didymosnet"),
+    ("dogf+didymosnet", "dogf", "engine", "didymosnet"),
+    ("dog+didymosnet (torch)", "dog", "torch", "didymosnet"),
     ("dog0+didymosnet", "dog0", "engine", "didymosnet"),
     ("fast+didymosnet_pm", "fast", "engine", "didymosnet_pm"),
     ("fast+didymosnet_pm (torch)", "fast", "torch", "didymosnet_pm"),
@@ -128,12 +129,12 @@ class _Row:
             self._describe = d.describe
 
     def detect(self, img, n):
+        """The patch extractors' own detector of this row's prefix (:data:`extractors.patchnet.DETECTORS`)."""
+        from ..extractors.patchnet import DETECTORS
         from ..features.detect import detect_fast, detect_sift
 
-        if self.detector in ("dog0", "doga"):  # DoG from octave 0 / auto (extractors.patchnet.DETECTORS)
-            kp = detect_sift(img, n, first_octave=0 if self.detector == "dog0" else "auto")
-        else:
-            kp = (detect_sift if self.detector == "sift" else detect_fast)(img, n)
+        det, kw = DETECTORS[self.detector]
+        kp = (detect_sift if det == "sift" else detect_fast)(img, n, **kw)
         return kp.select(np.arange(min(n, len(kp))))
 
     def run(self, img, n, dense=None):
