@@ -1,7 +1,7 @@
 """Real-image SfM check: the bundled OSIRIS-REx TAG frames through extract → match → to-colmap → pycolmap.
 
     python benchmarks/tag_colmap.py [--frames heldout|heldout_odd|demo] [--features sift,orb,dog+didymosnet@W.pt,...]
-                                    [--masks tag,none] [--weights-dir DIR] [--n-features 2000]
+                                    [--masks tag,none] [--weights-dir DIR] [--n-features 2000] [--seeds 1]
                                     [--out benchmarks/results/tag_colmap.json]
 
 Frames: ``heldout`` (default) = the 10 held-out frames 22, 24, …, 40 of the bundled TAG sequence
@@ -19,6 +19,10 @@ SamCam frames, exhaustive `match` with F-RANSAC verification
 mean putative matches and F-RANSAC inliers per pair (45 or 36 pairs), registered frames (of 10 or 9),
 3-D points and mean track length of the largest reconstruction, and the wall time per feature.
 ``--masks tag`` masks the static TAGSAM arm (lower left); ``none`` shows what it does to the counts.
+``--seeds N`` (N > 1) maps the same matches N times more cheaply than it extracts them, with pycolmap seeds
+0 … N−1, and adds the median and range of registered frames and points over the seeds: one seed's point
+count can swing 2× between nearly equal match sets (docs/evaluation.md, "Session 17"). The main columns
+stay seed 0's.
 A feature with no weights available (``--weights-dir`` without its file) is reported as such.
 Writes JSON and a Markdown table next to it.
 """
@@ -30,6 +34,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -54,13 +60,41 @@ def frame_dir(which: str, work: Path) -> Path:
     return d
 
 
-def run_one(feature: str, mask: str, n_features: int, weights, work: Path, images: Path) -> dict:
+def remap(work: Path, images: Path, seed: int) -> tuple[int, int]:
+    """Incremental mapping of ``work``'s database again with pycolmap seed ``seed``: (registered, points)
+    of the model with the most registered frames (as ``reconstruct`` picks it)."""
+    import pycolmap
+
+    sparse = work / f"sparse_seed{seed}"
+    sparse.mkdir(exist_ok=True)
+    pycolmap.set_random_seed(seed)
+    opts = pycolmap.IncrementalPipelineOptions()
+    opts.num_threads = 1
+    opts.random_seed = seed
+    recs = pycolmap.incremental_mapping(str(work / "database.db"), str(images), str(sparse), options=opts)
+    best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
+    return (0, 0) if best is None else (int(best.num_reg_images()), int(best.num_points3D()))
+
+
+def run_one(feature: str, mask: str, n_features: int, weights, work: Path, images: Path, seeds: int = 1) -> dict:
     from didymosnet.tools.sfm_patches import reconstruct, resolve_conf
 
     t0 = time.perf_counter()
     conf = resolve_conf(feature=feature, n_features=n_features, ransac_px=5.0)
     best, _, st = reconstruct(images, work, conf, mask=None if mask == "none" else mask, weights=weights)
-    return {
+    extra = {}
+    if seeds > 1:
+        runs = [(0 if best is None else int(best.num_reg_images()), 0 if best is None else int(best.num_points3D()))]
+        runs += [remap(work, images, s) for s in range(1, seeds)]
+        reg, pts = np.array(runs).T
+        extra = {
+            "seeds": seeds,
+            "registered_per_seed": reg.tolist(),
+            "points_per_seed": pts.tolist(),
+            "registered_median": float(np.median(reg)),
+            "points_median": float(np.median(pts)),
+        }
+    return extra | {
         "feature": feature,
         "mask": mask,
         "n_features": n_features,
@@ -77,9 +111,11 @@ def run_one(feature: str, mask: str, n_features: int, weights, work: Path, image
 
 
 def table(rows: list[dict]) -> str:
+    seeds = any("seeds" in r for r in rows)
     lines = [
-        "| feature | mask | putative/pair | F-inliers/pair | registered | points | track length |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| feature | mask | putative/pair | F-inliers/pair | registered | points | track length |"
+        + (" registered, median [range] over seeds | points, median [range] over seeds |" if seeds else ""),
+        "|---|---|---:|---:|---:|---:|---:|" + ("---:|---:|" if seeds else ""),
     ]
     for r in rows:
         if "error" in r:
@@ -89,6 +125,12 @@ def table(rows: list[dict]) -> str:
         lines.append(
             f"| {name} | {r['mask']} | {r['mean_putative']:.0f} | {r['mean_inliers']:.0f} | "
             f"{r['registered']}/{r['frames']} | {r['points']} | {r['mean_track_length']:.2f} |"
+            + (
+                f" {r['registered_median']:g} [{min(r['registered_per_seed'])}–{max(r['registered_per_seed'])}] |"
+                f" {r['points_median']:g} [{min(r['points_per_seed'])}–{max(r['points_per_seed'])}] |"
+                if "seeds" in r
+                else (" | |" if seeds else "")
+            )
         )
     return "\n".join(lines) + "\n"
 
@@ -102,11 +144,12 @@ def main(argv=None) -> int:
     ap.add_argument("--features", default=",".join(FEATURES))
     ap.add_argument("--masks", default="tag,none")
     ap.add_argument("--n-features", type=int, default=2000)
+    ap.add_argument("--seeds", type=int, default=1, help="pycolmap seeds per feature (median and range reported)")
     ap.add_argument("--weights-dir", type=Path, help="<model>.pt for dog+/fast+ features (default: shipped)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "tag_colmap.json")
     a = ap.parse_args(argv)
-    if a.n_features < 1:
-        raise SystemExit("tag_colmap: --n-features must be ≥ 1")
+    if a.n_features < 1 or a.seeds < 1:
+        raise SystemExit("tag_colmap: --n-features and --seeds must be ≥ 1")
     rows = []
     frames_td = tempfile.TemporaryDirectory()
     images = frame_dir(a.frames, Path(frames_td.name))
@@ -124,7 +167,7 @@ def main(argv=None) -> int:
         for mask in [m for m in a.masks.split(",") if m]:
             with tempfile.TemporaryDirectory() as td:
                 try:
-                    r = run_one(feat, mask, a.n_features, weights, Path(td), images)
+                    r = run_one(feat, mask, a.n_features, weights, Path(td), images, a.seeds)
                 except UserError as e:
                     r = {"feature": feat, "mask": mask, "error": str(e)}
             r["feature"] = label
@@ -146,7 +189,9 @@ def main(argv=None) -> int:
         "demo": "9 demo frames, 36 pairs",
     }[a.frames]
     md.write_text(
-        f"TAG frames ({frames_txt}), {a.n_features} features, weights: {res['weights_dir']} (a FEATURE@FILE row: FILE)\n\n"
+        f"TAG frames ({frames_txt}), {a.n_features} features"
+        + (f", pycolmap seeds 0–{a.seeds - 1}" if a.seeds > 1 else "")
+        + f", weights: {res['weights_dir']} (a FEATURE@FILE row: FILE)\n\n"
         + table(rows)
     )
     frames_td.cleanup()

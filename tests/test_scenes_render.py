@@ -200,3 +200,20 @@ def test_render_pool_after_parallel_opencv_does_not_hang(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "s")], capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stderr[-500:]
     assert out.stdout.split()[-1] == "2"  # the caller's OpenCV threads are restored
+
+
+def test_aa_footprint_sharpens_shading_and_keeps_geometry(tmp_path):
+    """A smaller anti-alias footprint keeps finer relief octaves in the shading (more pixel-scale energy);
+    the relief's height, and so every range map, is the same: only grad h is ever faded."""
+    hf = {}
+    for aa in (1.0, 0.3):
+        conf = RenderConf(size=96, points_per_image=20, aa_footprint=aa)
+        render_scene("itokawa", tmp_path / str(aa), 2, seed=7, conf=conf, workers=1, progress=False)
+        s = load_scene(tmp_path / str(aa))
+        assert s.meta["renderer"]["aa_footprint"] == aa
+        imgs = [s.load_image(i).astype(float) for i in range(2)]
+        lap = [np.abs(im[1:-1, 1:-1] * 4 - im[:-2, 1:-1] - im[2:, 1:-1] - im[1:-1, :-2] - im[1:-1, 2:]) for im in imgs]
+        hf[aa] = (np.mean([lp[im[1:-1, 1:-1] > 0].mean() for lp, im in zip(lap, imgs)]), [s.load_depth(i) for i in range(2)])
+    assert hf[0.3][0] > 1.1 * hf[1.0][0]
+    for a, b in zip(hf[1.0][1], hf[0.3][1]):
+        np.testing.assert_array_equal(a, b)

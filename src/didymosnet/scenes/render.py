@@ -55,6 +55,8 @@ class RenderConf:
     exposure_percentile: float = 99.5
     adc_bits: int = 0  # > 0: the camera's ADC quantises to this many bits before the output's `bits`
     pixel_aspect: float = 1.0  # > 1: detector pixels this many times taller than wide, resampled to square
+    aa_footprint: float = 1.0  # the relief's anti-alias footprint in pixels: octaves fade from shading below
+    #   ~1.5 and are gone below ~0.5 footprints (smaller: finer relief survives, aliased; 1 = every earlier render)
     campaign: tuple = ()  # viewpoints.Phase tuples (approach / survey / descent); () = gsd_spread, phase range
     detail_params: dict | None = None  # SurfaceDetail overrides of the preset (on top of for_body)
 
@@ -92,7 +94,8 @@ class Renderer:
         s0 = np.einsum("ij,ij->i", p0 - C, n_f) / np.einsum("ij,ij->i", d, n_f)
         out = dict(idx=idx, tri=tri, d=d, n_f=n_f, s0=s0, C=C)
         if self.detail is not None:
-            s, g, alb, hh = intersect(self.detail, C, d, s0, n_f, self.n_march, self.n_refine, 1.0 / cam.fx)
+            pix = getattr(self, "aa_footprint", 1.0) / cam.fx
+            s, g, alb, hh = intersect(self.detail, C, d, s0, n_f, self.n_march, self.n_refine, pix)
         else:
             s, g, alb, hh = s0.copy(), np.zeros_like(d), np.ones(len(d)), np.zeros(len(d))
         out.update(s=s, grad=g, albedo=alb, h=hh)
@@ -110,7 +113,7 @@ class Renderer:
     def render(self, cam: Camera, R, t, sun, conf: RenderConf, rng, with_image: bool = True):
         """Render one view. Returns (image or None, range float32, mask bool, info dict)."""
         H, W = cam.height, cam.width
-        self.n_march, self.n_refine = conf.n_march, conf.n_refine
+        self.n_march, self.n_refine, self.aa_footprint = conf.n_march, conf.n_refine, conf.aa_footprint
         r = self.cast(cam, R, t)
         depth = np.full(H * W, np.nan, np.float32)
         ok = np.isfinite(r["s"])
@@ -137,7 +140,13 @@ class Renderer:
                 if self.detail is not None:
                     free = sel[~blocked]
                     blocked_h = horizon_shadow(
-                        self.detail, X[free], n_f[free], hh[free], S, conf.horizon_steps, foot=np.median(s) / cam.fx
+                        self.detail,
+                        X[free],
+                        n_f[free],
+                        hh[free],
+                        S,
+                        conf.horizon_steps,
+                        foot=np.median(s) * conf.aa_footprint / cam.fx,
                     )
                     lit[free[blocked_h]] = False
                 lit[sel[blocked]] = False
