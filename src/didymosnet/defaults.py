@@ -14,10 +14,11 @@ RANSAC_PX = 5.0  # px: the RANSAC threshold of match, match-images and track (fe
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"  # the shipped <model>.pt files
 #: Shipped file (a ``WEIGHTS_DIR`` stem) that the user tools (extract, match-images, track, demo,
 #: ``load_describer`` and ``make_extractor``) load for a zoo model when no weights are given: the
-#: universal DidymosNet (every body + real frames; issue #16, docs/evaluation.md "Session 16").
+#: universal DidymosNet (every body + real frames; issue #16, docs/evaluation.md "Session 16"; since
+#: session 17 its continuation v5, ``didymosnet_universal_v5``).
 #: Models not named here load ``<model>.pt``. The paper-protocol evaluations (``eval patches``
 #: = Table 1, ``eval stereo`` = Table 2) load ``<model>.pt``, the Bennu-only files.
-TOOL_WEIGHTS = {"didymosnet": "didymosnet_universal"}
+TOOL_WEIGHTS = {"didymosnet": "didymosnet_universal_v5"}
 
 
 def tool_weights(model: str) -> Path:
