@@ -26,7 +26,15 @@ def main(argv=None) -> int:
     ap.add_argument("--goal", type=float, default=1.5)
     ap.add_argument("--out", type=Path)
     a = ap.parse_args(argv)
-    files = {f: json.loads(f.read_text())["results"] for f in a.results}
+    files = {}
+    for f in a.results:
+        try:
+            files[f] = json.loads(f.read_text())["results"]
+            ok = all({"scene", "feature", "n_features", "precision", "auc20"} <= set(r) for r in files[f])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise SystemExit(f"stereo_ratio: {f}: not a `didymosnet eval stereo --json` file ({type(e).__name__}: {e})")
+        if not ok:
+            raise SystemExit(f"stereo_ratio: {f}: rows without scene/feature/n_features/precision/auc20")
     ref = {(r["scene"], r["n_features"]): r for rs in files.values() for r in rs if r["feature"] == a.ref}
     rows = []
     for f, rs in files.items():

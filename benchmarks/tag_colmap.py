@@ -63,15 +63,9 @@ def frame_dir(which: str, work: Path) -> Path:
 def remap(work: Path, images: Path, seed: int) -> tuple[int, int]:
     """Incremental mapping of ``work``'s database again with pycolmap seed ``seed``: (registered, points)
     of the model with the most registered frames (as ``reconstruct`` picks it)."""
-    import pycolmap
+    from didymosnet.tools.sfm_patches import incremental_map
 
-    sparse = work / f"sparse_seed{seed}"
-    sparse.mkdir(exist_ok=True)
-    pycolmap.set_random_seed(seed)
-    opts = pycolmap.IncrementalPipelineOptions()
-    opts.num_threads = 1
-    opts.random_seed = seed
-    recs = pycolmap.incremental_mapping(str(work / "database.db"), str(images), str(sparse), options=opts)
+    recs = incremental_map(work / "database.db", images, work / f"sparse_seed{seed}", seed)
     best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
     return (0, 0) if best is None else (int(best.num_reg_images()), int(best.num_points3D()))
 

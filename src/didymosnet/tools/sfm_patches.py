@@ -76,13 +76,26 @@ def _pose(image):
     return np.asarray(cfw.rotation.matrix(), np.float64), np.asarray(image.projection_center(), np.float64)
 
 
+def incremental_map(db: Path, frames_dir: Path, sparse: Path, seed: int) -> dict:
+    """pycolmap's incremental mapping of COLMAP database ``db`` into ``sparse`` with its default options,
+    one thread and random seed ``seed`` (so reruns give the same models). Returns {index: Reconstruction}."""
+    pycolmap = optional_import("pycolmap", "make-patches --sfm")
+    sparse.mkdir(parents=True, exist_ok=True)
+    pycolmap.logging.minloglevel = 2
+    pycolmap.set_random_seed(seed)
+    opts = pycolmap.IncrementalPipelineOptions()
+    opts.num_threads = 1
+    opts.random_seed = seed
+    return pycolmap.incremental_mapping(str(db), str(frames_dir), str(sparse), options=opts)
+
+
 def reconstruct(frames_dir: Path, work: Path, conf: dict, mask=None, weights=None):
     """extract → match → to-colmap → incremental mapping in ``work`` (also ``benchmarks/tag_colmap.py``).
 
     Returns (the model with the most registered frames or None, the features file as
     ``read_features`` gives it plus ``angles``, stats: pairs, mean putative and inlier matches per
     pair, number of models)."""
-    pycolmap = optional_import("pycolmap", "make-patches --sfm")
+    optional_import("pycolmap", "make-patches --sfm")  # fail before the extraction, not after it
     from ..features.h5files import open_h5, read_features, read_matches
     from .colmap_export import export_colmap
     from .extract import extract_features
@@ -113,14 +126,7 @@ def reconstruct(frames_dir: Path, work: Path, conf: dict, mask=None, weights=Non
     )
     export_colmap(feats, mats, db, overwrite=True)
     m = read_matches(mats)
-    sparse = work / "sparse"
-    sparse.mkdir(exist_ok=True)
-    pycolmap.logging.minloglevel = 2
-    pycolmap.set_random_seed(int(conf["seed"]))
-    opts = pycolmap.IncrementalPipelineOptions()
-    opts.num_threads = 1
-    opts.random_seed = int(conf["seed"])
-    recs = pycolmap.incremental_mapping(str(db), str(frames_dir), str(sparse), options=opts)
+    recs = incremental_map(db, frames_dir, work / "sparse", int(conf["seed"]))
     best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
     fd = read_features(feats)
     with open_h5(feats) as f:  # orientations (not in read_features' validated set)
