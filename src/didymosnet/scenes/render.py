@@ -77,7 +77,7 @@ class Renderer:
         self.detail = detail
         self.isect = RayMeshIntersector(shape.trimesh)
         self.eps = 1e-4 * shape.facet_size
-        self.n_march, self.n_refine = 5, 2
+        self.n_march, self.n_refine, self.aa_footprint = 5, 2, 1.0
 
     def cast(self, cam: Camera, R, t):
         """Primary rays of every pixel. Returns dict of flat arrays over hit pixels and the hit index."""
@@ -94,7 +94,7 @@ class Renderer:
         s0 = np.einsum("ij,ij->i", p0 - C, n_f) / np.einsum("ij,ij->i", d, n_f)
         out = dict(idx=idx, tri=tri, d=d, n_f=n_f, s0=s0, C=C)
         if self.detail is not None:
-            pix = getattr(self, "aa_footprint", 1.0) / cam.fx
+            pix = self.aa_footprint / cam.fx
             s, g, alb, hh = intersect(self.detail, C, d, s0, n_f, self.n_march, self.n_refine, pix)
         else:
             s, g, alb, hh = s0.copy(), np.zeros_like(d), np.ones(len(d)), np.zeros(len(d))
