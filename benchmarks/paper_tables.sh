@@ -19,7 +19,7 @@
 #               check): a second Table 1, docs/results/patch_table_paper.{md,json}
 #   SCENES      [$DATA/scenes/<body>/c01 where complete, else c00] (bennu: in the training data)
 #   MODELS      [sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp]           (Table 1 rows)
-#   FEATURES    [sift,superpoint,dogf+hynet,dogf+didymosnet,orb,fast+didymosnet_pm,fast+didymosnet_pmp]
+#   FEATURES    [sift,superpoint,dogf+hynet,dogf+didymosnet,orb,fasto+didymosnet_pm,fasto+didymosnet_pmp]
 #               (dogf: the paper's full DoG pyramid; the `dog+` default starts at octave 0 on large frames)
 #   N_PAIRS     [50000]  matching (and as many non-matching) patch pairs per file
 #   MAX_PAIRS   [30]     image pairs per scene
@@ -64,7 +64,7 @@ if [[ -z "${SCENES:-}" ]]; then
   done
 fi
 MODELS="${MODELS:-sift,hynet,didymosnet,didymosnet_pm,didymosnet_pmp}"
-FEATURES="${FEATURES:-sift,superpoint,dogf+hynet,dogf+didymosnet,orb,fast+didymosnet_pm,fast+didymosnet_pmp}"
+FEATURES="${FEATURES:-sift,superpoint,dogf+hynet,dogf+didymosnet,orb,fasto+didymosnet_pm,fasto+didymosnet_pmp}"
 N_PAIRS="${N_PAIRS:-50000}"
 MAX_PAIRS="${MAX_PAIRS:-30}"
 CACHE="${CACHE:-/tmp/didymosnet_eval_cache}"

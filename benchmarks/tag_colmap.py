@@ -1,6 +1,6 @@
 """Real-image SfM check: the bundled OSIRIS-REx TAG frames through extract → match → to-colmap → pycolmap.
 
-    python benchmarks/tag_colmap.py [--frames heldout|heldout_odd|demo] [--features sift,orb,dog+didymosnet@W.pt,...]
+    python benchmarks/tag_colmap.py [--frames heldout|heldout_odd|demo|train] [--features sift,orb,dog+didymosnet@W.pt,...]
                                     [--masks tag,none] [--weights-dir DIR] [--n-features 2000] [--seeds 1]
                                     [--out benchmarks/results/tag_colmap.json]
 
@@ -8,7 +8,9 @@ Frames: ``heldout`` (default) = the 10 held-out frames 22, 24, …, 40 of the bu
 (``didymosnet.data.TAG_HELDOUT_FRAMES``; no shipped weights train on frames after 17, see
 src/didymosnet/data/orex_tag_sequence/SOURCES.md); ``heldout_odd`` = the other 10 frames of that part,
 23, 25, …, 41 (``TAG_HELDOUT_ODD_FRAMES``, a second held-out set); ``demo`` = the 9 demo frames 0, 5, …, 40
-(``didymosnet.data.tag_frames``; frames 0–17 of them are training frames of the real-image weights).
+(``didymosnet.data.tag_frames``; frames 0–17 of them are training frames of the real-image weights);
+``train`` = the training frames 0, 2, …, 16 (every other one of ``TAG_TRAIN_FRAMES``): the frames on which
+to choose options (detector settings), so that the held-out halves stay held out.
 A feature ``NAME@FILE`` uses that weights file (reported as ``NAME@<file name>``); a dog+/fast+ feature
 without one loads the user tools' default (``didymosnet.defaults.tool_weights``), named in brackets.
 
@@ -46,13 +48,13 @@ FEATURES = ["sift", "orb", "dog+didymosnet", "fast+didymosnet_pm", "fast+didymos
 
 def frame_dir(which: str, work: Path) -> Path:
     """The folder of the frames to use: the bundled demo folder, or the held-out frames written as PNG."""
-    from didymosnet.data import TAG_DIR, TAG_HELDOUT_FRAMES, TAG_HELDOUT_ODD_FRAMES, tag_sequence
+    from didymosnet.data import TAG_DIR, TAG_HELDOUT_FRAMES, TAG_HELDOUT_ODD_FRAMES, TAG_TRAIN_FRAMES, tag_sequence
 
     if which == "demo":
         return TAG_DIR
     import cv2
 
-    frames = TAG_HELDOUT_ODD_FRAMES if which == "heldout_odd" else TAG_HELDOUT_FRAMES
+    frames = {"heldout": TAG_HELDOUT_FRAMES, "heldout_odd": TAG_HELDOUT_ODD_FRAMES, "train": TAG_TRAIN_FRAMES[::2]}[which]
     d = work / which
     d.mkdir(parents=True, exist_ok=True)
     for k, img in zip(frames, tag_sequence(frames)):
@@ -134,7 +136,7 @@ def main(argv=None) -> int:
     from didymosnet.machine import machine_description
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", choices=("heldout", "heldout_odd", "demo"), default="heldout")
+    ap.add_argument("--frames", choices=("heldout", "heldout_odd", "demo", "train"), default="heldout")
     ap.add_argument("--features", default=",".join(FEATURES))
     ap.add_argument("--masks", default="tag,none")
     ap.add_argument("--n-features", type=int, default=2000)
@@ -181,6 +183,7 @@ def main(argv=None) -> int:
         "heldout": "10 held-out frames 22, 24, …, 40, 45 pairs",
         "heldout_odd": "10 held-out frames 23, 25, …, 41, 45 pairs",
         "demo": "9 demo frames, 36 pairs",
+        "train": "9 training frames 0, 2, …, 16, 36 pairs",
     }[a.frames]
     md.write_text(
         f"TAG frames ({frames_txt}), {a.n_features} features"

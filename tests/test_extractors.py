@@ -138,16 +138,62 @@ def test_make_extractor_weights_rules(tmp_path):
 
 
 def test_dog_starts_at_octave_0_on_large_frames_and_is_the_full_pyramid_on_small_ones(img):
-    """``dog+`` = DoG from octave 0 where that finds the requested count (an upsampled 1024² TAG frame
-    at 300), else OpenCV's full pyramid (the 400² frame at 1500); ``dogf+`` is always the full one."""
+    """``doga+`` = DoG from octave 0 where that finds the requested count (an upsampled 1024² TAG frame
+    at 300), else OpenCV's full pyramid (the 400² frame at 1000); ``dogf+`` is always the full one."""
     import cv2
 
     from didymosnet.features.detect import detect_sift
 
     big = cv2.resize(img, (1024, 1024), interpolation=cv2.INTER_CUBIC)
-    for image, n, octave0 in ((big, 300, True), (img, 1500, False)):
-        dog = get_extractor("dog+didymosnet", n_features=n)(image).keypoints
+    for image, n, octave0 in ((big, 300, True), (img, 1000, False)):
+        doga = get_extractor("doga+didymosnet", n_features=n)(image).keypoints
         dogf = get_extractor("dogf+didymosnet", n_features=n)(image).keypoints
         full = detect_sift(image, n)
-        assert np.array_equal(dogf.xy, full.select(np.arange(len(dogf))).xy)
-        assert (dog.octave.min() >= 0) == octave0 and np.array_equal(dog.xy, dogf.xy) != octave0
+        assert len(dogf) == n and np.array_equal(dogf.xy, full.select(np.arange(len(dogf))).xy)
+        assert (doga.octave.min() >= 0) == octave0 and np.array_equal(doga.xy, dogf.xy) != octave0
+        dog = get_extractor("dog+didymosnet", n_features=n)(image).keypoints  # the count is filled: no change
+        assert np.array_equal(dog.xy, doga.xy) and np.array_equal(dog.scale, doga.scale)
+
+
+def test_dog_fills_the_requested_count_where_opencvs_threshold_stops(img):
+    """On a masked 400² TAG frame OpenCV's DoG (``dogf+``) finds fewer keypoints than requested;
+    ``dog+`` re-detects at contrast threshold 0.02 and fills (more of) the count, keeping the strong ones."""
+    import cv2
+
+    from didymosnet.features.masks import tag_mask
+
+    n = 3000
+    mask = tag_mask(img.shape)
+    dogf = get_extractor("dogf+didymosnet", n_features=n)(img, mask).keypoints
+    dog = get_extractor("dog+didymosnet", n_features=n)(img, mask).keypoints
+    assert len(dogf) < n and len(dog) > 1.1 * len(dogf)
+    strong = {tuple(p) for p in np.round(dogf.xy[: len(dogf) // 2], 2)}
+    kept = sum(tuple(p) in strong for p in np.round(dog.xy, 2))
+    assert kept >= 0.9 * len(strong)
+    near = cv2.dilate(mask, np.ones((5, 5), np.uint8))  # (OpenCV masks the extremum's pixel; the refined xy may move)
+    xs, ys = np.round(dog.xy).astype(int).T.clip(0, img.shape[0] - 1)
+    assert near[ys, xs].all()
+
+
+def test_fast_fills_the_count_and_fasto_is_orbs_detection(img):
+    """``fasto+`` is ORB's detection exactly (OpenCV ORB, 31 px border, FAST threshold 20); ``fast+``
+    (16 px border, threshold 10 where 20 does not fill the count) finds more keypoints, also closer to
+    the border, on the masked frame, and where threshold 20 fills the count it keeps those keypoints."""
+    import cv2
+
+    from didymosnet.features.detect import Keypoints, _sorted, detect_fast
+    from didymosnet.features.masks import tag_mask
+
+    n = 2000
+    mask = tag_mask(img.shape)
+    fasto = get_extractor("fasto+didymosnet_pm", n_features=n)(img, mask).keypoints
+    orb = _sorted(Keypoints.from_cv(cv2.ORB_create(nfeatures=n).detect(img, mask.astype(np.uint8)), "fast"))
+    assert np.array_equal(fasto.xy, orb.xy[:n]) and np.array_equal(fasto.angle, orb.angle[:n])
+    fast = get_extractor("fast+didymosnet_pm", n_features=n)(img, mask).keypoints
+    assert len(fasto) < n and len(fast) > len(fasto)
+    margin = lambda k: np.minimum(k.xy, np.array(img.shape[::-1]) - 1 - k.xy).min()  # noqa: E731
+    assert margin(fast) < 31 <= margin(fasto) + 1
+    few = get_extractor("fast+didymosnet_pm", n_features=300)(img, mask).keypoints
+    at20 = detect_fast(img, 300, mask, edge_threshold=16)
+    assert len(at20) == 300 and np.array_equal(few.xy, at20.xy)
+    assert not np.array_equal(fast.xy, detect_fast(img, n, mask, edge_threshold=16).xy[: len(fast)])

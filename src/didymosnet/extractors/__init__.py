@@ -82,20 +82,33 @@ PRESETS: dict[str, dict] = {
     "dog+didymosnet": {
         "extractor": "patchnet",
         "conf": {},
-        "about": "DoG (from octave 0 where that finds enough), 16η patches, DidymosNet (engine)",
+        "about": "DoG (from octave 0 where that finds enough; contrast 0.02 to fill the count), 16η patches, DidymosNet (engine)",
     },
     "dogf+didymosnet": {
         "extractor": "patchnet",
         "conf": {},
-        "about": "DoG, always the full pyramid from 2× (the paper's), 16η patches, DidymosNet (engine)",
+        "about": "DoG, always OpenCV's full pyramid from 2× at its own threshold (the paper's), 16η patches, DidymosNet (engine)",
     },
     "dog0+didymosnet": {
         "extractor": "patchnet",
         "conf": {},
         "about": "DoG from octave 0 (no 2× upsampling), 16η patches, DidymosNet (engine)",
     },
-    "fast+didymosnet_pm": {"extractor": "patchnet", "conf": {}, "about": "FAST, 31η patches, DidymosNet± (engine)"},
-    "fast+didymosnet_pmp": {"extractor": "patchnet", "conf": {}, "about": "FAST, 31η patches, DidymosNet±′ (engine)"},
+    "fast+didymosnet_pm": {
+        "extractor": "patchnet",
+        "conf": {},
+        "about": "FAST pyramid (16 px border; threshold 10 to fill the count), 31η patches, DidymosNet± (engine)",
+    },
+    "fast+didymosnet_pmp": {
+        "extractor": "patchnet",
+        "conf": {},
+        "about": "FAST pyramid (16 px border; threshold 10 to fill the count), 31η patches, DidymosNet±′ (engine)",
+    },
+    "fasto+didymosnet_pm": {
+        "extractor": "patchnet",
+        "conf": {},
+        "about": "ORB's own FAST detection (the paper's FAST+±), 31η patches, DidymosNet± (engine)",
+    },
     "superpoint": {"extractor": "superpoint", "conf": {}, "about": "SuperPoint (a user-supplied weights file)"},
     "xfeat": {"extractor": "xfeat", "conf": {}, "about": "XFeat, 64-D float (extra [xfeat])"},
 }
@@ -108,7 +121,7 @@ def list_features() -> list[str]:
 
 def _unknown(name: str) -> UserError:
     return UserError(
-        f"unknown feature {name!r}; valid: {', '.join(list_features())} (or dog+MODEL, dogf+MODEL, dog0+MODEL, fast+MODEL)"
+        f"unknown feature {name!r}; valid: {', '.join(list_features())} (or {', '.join(f'{d}+MODEL' for d in DETECTORS)})"
     )
 
 

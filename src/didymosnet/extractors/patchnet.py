@@ -10,19 +10,28 @@ from ..features.detect import detect_fast, detect_sift
 from .base import N_FEATURES, Extractor, Features, limit
 from .describer import load_describer
 
-#: name prefix → (features.detect detector, its options). ``dog`` (since session 16): DoG from
-#: octave 0 where that alone finds the requested count (large frames), else exactly the full
-#: pyramid of OpenCV and the paper, from the image upsampled 2× (``first_octave="auto"``; on the
-#: 384 px stereo renders and the 400 px TAG frames it is the full pyramid; docs/engine.md,
-#: "Session 16"). ``dogf``: always the full pyramid (``dog`` until session 15). ``dog0``: always
-#: octave 0 (about 4× faster detection, other keypoints). ``doga``: the same as ``dog`` (its name
-#: from session 11 to 15, kept for old commands).
+#: name prefix → (features.detect detector, its options). The patches are cut with a replicated
+#: border (features.cut), so our detectors need not leave ORB's 31 px margin or stop at OpenCV's
+#: contrast thresholds; since session 19 (docs/features.md, "Detectors"):
+#:
+#: * ``dog``: DoG from octave 0 where that alone finds the requested count (large frames), else the
+#:   full pyramid of OpenCV and the paper (``first_octave="auto"``, session 16); where OpenCV's
+#:   contrast threshold 0.04 leaves fewer keypoints than requested (the 400 px TAG frames with the
+#:   arm masked: 917–1,597 of 2,000), the full pyramid again at threshold 0.02 (``fill_contrast``).
+#:   Where the count is filled, the keypoints are those of session 16's ``dog``.
+#: * ``dogf``: always OpenCV's full pyramid at its own threshold (the paper's DoG; ``dog`` until
+#:   session 15). ``dog0``: always octave 0 (about 4× faster, other keypoints). ``doga``: the
+#:   session 11–15 name of ``dog``'s octave rule, without the contrast fill.
+#: * ``fast``: ORB's FAST pyramid with a 16 px border (ORB: 31); where ORB's FAST threshold 20 leaves
+#:   fewer keypoints than requested (~1,620 of 2,000 on the masked TAG frames), again at threshold 10.
+#: * ``fasto``: exactly ORB's detection (the paper's FAST+± protocol; Table 2).
 DETECTORS = {
-    "dog": ("sift", {"first_octave": "auto"}),
+    "dog": ("sift", {"first_octave": "auto", "fill_contrast": 0.02}),
     "dogf": ("sift", {}),
     "dog0": ("sift", {"first_octave": 0}),
     "doga": ("sift", {"first_octave": "auto"}),
-    "fast": ("fast", {}),
+    "fast": ("fast", {"edge_threshold": 16, "fill_threshold": 10}),
+    "fasto": ("fast", {}),
 }
 
 
@@ -49,7 +58,8 @@ class PatchNet(Extractor):
         super().__init__(name, **conf)
         det, _, model = name.partition("+")
         if det not in DETECTORS:
-            raise UserError(f"unknown detector {det!r} in {name!r}; use dog+MODEL, dogf+MODEL, dog0+MODEL or fast+MODEL")
+            valid = ", ".join(f"{d}+MODEL" for d in DETECTORS)
+            raise UserError(f"unknown detector {det!r} in {name!r}; use one of {valid}")
         self.detector, self._det_kw = DETECTORS[det]
         self.model_name = model
         c = self.conf

@@ -129,7 +129,12 @@ def _check(img: np.ndarray) -> np.ndarray:
 
 
 def detect_sift(
-    img: np.ndarray, n_features: int = N_FEATURES, mask: np.ndarray | None = None, first_octave: int | str = -1, **sift_params
+    img: np.ndarray,
+    n_features: int = N_FEATURES,
+    mask: np.ndarray | None = None,
+    first_octave: int | str = -1,
+    fill_contrast: float | None = None,
+    **sift_params,
 ) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
 
@@ -147,9 +152,20 @@ def detect_sift(
     back, and keypoints, scales and octaves are mapped to the input's pixels). ``"auto"``: octave 0
     when it alone finds ``n_features`` keypoints (large frames), else the full pyramid (exactly −1's
     keypoints); with ``n_features`` 0 always −1.
+
+    ``fill_contrast``: where the detection above finds fewer than ``n_features`` keypoints (small or
+    faint frames), detect again on the full pyramid with OpenCV's ``contrastThreshold`` lowered to this
+    value (OpenCV's default is 0.04), so that weaker extrema fill the count. Where the first
+    detection fills the count its keypoints are returned unchanged. None: never.
     """
     import cv2
 
+    if fill_contrast is not None:
+        kp = detect_sift(img, n_features, mask, first_octave, **sift_params)
+        if n_features <= 0 or len(kp) >= n_features:
+            return kp
+        low = {**sift_params, "contrastThreshold": float(fill_contrast)}
+        return detect_sift(img, n_features, mask, -1, **low)
     if first_octave == "auto":
         if n_features > 0:
             kp = detect_sift(img, n_features, mask, 0, **sift_params)
@@ -190,15 +206,25 @@ def detect_fast(
     n_levels: int = 8,
     fast_threshold: int = 20,
     edge_threshold: int = 31,
+    fill_threshold: int | None = None,
 ) -> Keypoints:
     """FAST keypoints on an image pyramid, exactly as ORB detects them (``cv2.ORB``
     ``detect`` only: Harris-ranked FAST-9 corners, intensity-centroid orientation).
 
     η = ``scale_factor**level`` (OpenCV reports ``size = 31·η``), so the patch side is
-    31η. Output sorted by score (descending).
+    31η. ``edge_threshold``: the border in pixels, at every pyramid level, where no keypoint is
+    detected (ORB's 31 leaves room for its own descriptor; our patches are cut with a replicated
+    border). ``fill_threshold``: where ``fast_threshold`` leaves fewer than ``n_features`` keypoints,
+    detect again with this lower FAST threshold (where it fills the count, its keypoints are
+    returned unchanged). Output sorted by score (descending).
     """
     import cv2
 
+    if fill_threshold is not None:
+        kp = detect_fast(img, n_features, mask, scale_factor, n_levels, fast_threshold, edge_threshold)
+        if n_features <= 0 or len(kp) >= n_features:
+            return kp
+        return detect_fast(img, n_features, mask, scale_factor, n_levels, fill_threshold, edge_threshold)
     img = _check(img)
     orb = cv2.ORB_create(
         nfeatures=int(n_features),
