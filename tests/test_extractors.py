@@ -157,7 +157,8 @@ def test_dog_starts_at_octave_0_on_large_frames_and_is_the_full_pyramid_on_small
 
 def test_dog_fills_the_requested_count_where_opencvs_threshold_stops(img):
     """On a masked 400² TAG frame OpenCV's DoG (``dogf+``) finds fewer keypoints than requested;
-    ``dog+`` re-detects at contrast threshold 0.02 and fills (more of) the count, keeping the strong ones."""
+    ``dog+`` counts inside the mask, re-detects at contrast threshold 0.02 and fills (more of) the count,
+    keeping the strong ones; ``sift`` counts inside the mask too."""
     import cv2
 
     from didymosnet.features.masks import tag_mask
@@ -167,6 +168,10 @@ def test_dog_fills_the_requested_count_where_opencvs_threshold_stops(img):
     dogf = get_extractor("dogf+didymosnet", n_features=n)(img, mask).keypoints
     dog = get_extractor("dog+didymosnet", n_features=n)(img, mask).keypoints
     assert len(dogf) < n and len(dog) > 1.1 * len(dogf)
+    n = 1500  # the frame has 1,704 DoG keypoints outside the arm and more on it
+    sift_cv = get_extractor("sift", n_features=n, in_mask=False)(img, mask).keypoints
+    sift = get_extractor("sift", n_features=n)(img, mask).keypoints  # n counted inside the mask, like dog+
+    assert len(sift_cv) < len(sift) == n and np.array_equal(sift.xy[: len(sift_cv) // 2], sift_cv.xy[: len(sift_cv) // 2])
     strong = {tuple(p) for p in np.round(dogf.xy[: len(dogf) // 2], 2)}
     kept = sum(tuple(p) in strong for p in np.round(dog.xy, 2))
     assert kept >= 0.9 * len(strong)

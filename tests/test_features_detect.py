@@ -116,3 +116,21 @@ def test_dog_auto_octave_falls_back_to_the_full_pyramid():
     a, b = detect_sift(tex, many, first_octave="auto"), detect_sift(tex, many)
     assert np.array_equal(a.xy, b.xy) and np.array_equal(a.scale, b.scale)
     assert np.array_equal(detect_sift(tex, 0, first_octave="auto").xy, detect_sift(tex, 0).xy)
+
+
+def test_sift_in_mask_counts_the_keypoints_inside_the_mask():
+    """OpenCV keeps the n strongest of the whole image, then masks: fewer than n remain. ``in_mask``
+    keeps the n strongest inside the mask, i.e. the first n of every masked keypoint; without a
+    mask it changes nothing."""
+    tex = _texture(256)
+    mask = np.zeros(tex.shape, np.uint8)
+    mask[:, :128] = 255
+    n = len(detect_sift(tex, 0, mask)) - 5
+    cv_count = detect_sift(tex, n, mask)
+    ours = detect_sift(tex, n, mask, in_mask=True)
+    every = detect_sift(tex, 0, mask)
+    assert len(cv_count) < n == len(ours)
+    assert np.array_equal(ours.xy, every.xy[:n]) and np.array_equal(ours.angle, every.angle[:n])
+    assert np.array_equal(detect_sift(tex, 50, in_mask=True).xy, detect_sift(tex, 50).xy)
+    auto = detect_sift(tex, n, mask, first_octave="auto", in_mask=True)
+    assert len(auto) == n and (auto.xy[:, 0] < 128.5).all()

@@ -17,8 +17,9 @@ from .describer import load_describer
 #: * ``dog``: DoG from octave 0 where that alone finds the requested count (large frames), else the
 #:   full pyramid of OpenCV and the paper (``first_octave="auto"``, session 16); where OpenCV's
 #:   contrast threshold 0.04 leaves fewer keypoints than requested (the 400 px TAG frames with the
-#:   arm masked: 917–1,597 of 2,000), the full pyramid again at threshold 0.02 (``fill_contrast``).
-#:   Where the count is filled, the keypoints are those of session 16's ``dog``.
+#:   arm masked: 917–1,597 of 2,000), the full pyramid again at threshold 0.02 (``fill_contrast``);
+#:   the count is taken inside the mask (``in_mask``; OpenCV counts masked-out keypoints too).
+#:   Without a mask, where the count is filled, the keypoints are those of session 16's ``dog``.
 #: * ``dogf``: always OpenCV's full pyramid at its own threshold (the paper's DoG; ``dog`` until
 #:   session 15). ``dog0``: always octave 0 (about 4× faster, other keypoints). ``doga``: the
 #:   session 11–15 name of ``dog``'s octave rule, without the contrast fill.
@@ -26,7 +27,7 @@ from .describer import load_describer
 #:   fewer keypoints than requested (~1,620 of 2,000 on the masked TAG frames), again at threshold 10.
 #: * ``fasto``: exactly ORB's detection (the paper's FAST+± protocol; Table 2).
 DETECTORS = {
-    "dog": ("sift", {"first_octave": "auto", "fill_contrast": 0.02}),
+    "dog": ("sift", {"first_octave": "auto", "fill_contrast": 0.02, "in_mask": True}),
     "dogf": ("sift", {}),
     "dog0": ("sift", {"first_octave": 0}),
     "doga": ("sift", {"first_octave": "auto"}),

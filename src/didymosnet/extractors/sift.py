@@ -9,16 +9,23 @@ from .base import N_FEATURES, Extractor, Features
 
 
 class SIFT(Extractor):
-    """OpenCV SIFT keypoints and descriptors (RootSIFT off; L2-normalised like the nets)."""
+    """OpenCV SIFT keypoints and descriptors (RootSIFT off; L2-normalised like the nets).
+
+    With a mask, ``n_features`` counts the keypoints inside it (``in_mask``, as ``dog+``: OpenCV keeps
+    the strongest of the whole image and masks them afterwards, which leaves fewer; since session 19).
+    """
 
     name = "sift"
-    default_conf = {"n_features": N_FEATURES, "contrast_threshold": 0.04}
+    default_conf = {"n_features": N_FEATURES, "contrast_threshold": 0.04, "in_mask": True}
 
     def extract(self, img, mask=None):
         import cv2
 
         n = int(self.conf["n_features"])
-        sift = cv2.SIFT_create(nfeatures=n, contrastThreshold=self.conf["contrast_threshold"], enable_precise_upscale=True)
+        all_then_mask = mask is not None and bool(self.conf["in_mask"])
+        sift = cv2.SIFT_create(
+            nfeatures=0 if all_then_mask else n, contrastThreshold=self.conf["contrast_threshold"], enable_precise_upscale=True
+        )
         m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
         cvk, desc = sift.detectAndCompute(img, m)  # one pyramid (detect() then compute() builds it twice)
         if len(cvk) == 0 or desc is None:

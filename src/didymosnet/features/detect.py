@@ -134,6 +134,7 @@ def detect_sift(
     mask: np.ndarray | None = None,
     first_octave: int | str = -1,
     fill_contrast: float | None = None,
+    in_mask: bool = False,
     **sift_params,
 ) -> Keypoints:
     """SIFT (difference-of-Gaussians) keypoints of an H×W gray image.
@@ -157,27 +158,34 @@ def detect_sift(
     faint frames), detect again on the full pyramid with OpenCV's ``contrastThreshold`` lowered to this
     value (OpenCV's default is 0.04), so that weaker extrema fill the count. Where the first
     detection fills the count its keypoints are returned unchanged. None: never.
+
+    ``in_mask``: keep the ``n_features`` strongest keypoints *inside* ``mask``. OpenCV's SIFT keeps the
+    ``nfeatures`` strongest of the whole image and masks them afterwards, so a mask over a textured
+    region (the TAGSAM arm) leaves fewer keypoints than asked for (1,593 of 2,000 on a masked TAG frame
+    that has 1,611 inside the mask). False (default): OpenCV's count, as the patch builders use it.
     """
     import cv2
 
     if fill_contrast is not None:
-        kp = detect_sift(img, n_features, mask, first_octave, **sift_params)
+        kp = detect_sift(img, n_features, mask, first_octave, in_mask=in_mask, **sift_params)
         if n_features <= 0 or len(kp) >= n_features:
             return kp
         low = {**sift_params, "contrastThreshold": float(fill_contrast)}
-        return detect_sift(img, n_features, mask, -1, **low)
+        return detect_sift(img, n_features, mask, -1, in_mask=in_mask, **low)
     if first_octave == "auto":
         if n_features > 0:
-            kp = detect_sift(img, n_features, mask, 0, **sift_params)
+            kp = detect_sift(img, n_features, mask, 0, in_mask=in_mask, **sift_params)
             if len(kp) >= n_features:
                 return kp
-        return detect_sift(img, n_features, mask, -1, **sift_params)
+        return detect_sift(img, n_features, mask, -1, in_mask=in_mask, **sift_params)
     img = _check(img)
     sift_params.setdefault("enable_precise_upscale", True)
-    sift = cv2.SIFT_create(nfeatures=int(n_features), **sift_params)
+    count_all = in_mask and mask is not None and n_features > 0  # detect every keypoint, mask, then keep n
+    sift = cv2.SIFT_create(nfeatures=0 if count_all else int(n_features), **sift_params)
     m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
     if first_octave == -1:
-        return _sorted(Keypoints.from_cv(sift.detect(img, m), "sift"))
+        kp = _sorted(Keypoints.from_cv(sift.detect(img, m), "sift"))
+        return kp.select(np.arange(min(len(kp), n_features))) if count_all else kp
     if first_octave != 0:
         raise ValueError(f'first_octave must be -1, 0 or "auto", got {first_octave!r}')
     h, w = img.shape
@@ -195,7 +203,8 @@ def detect_sift(
             kp.octave + 1,
             "sift",
         )
-    return _sorted(kp)
+    kp = _sorted(kp)
+    return kp.select(np.arange(min(len(kp), n_features))) if count_all else kp
 
 
 def detect_fast(
