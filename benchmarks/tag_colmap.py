@@ -133,6 +133,7 @@ def table(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     from didymosnet.errors import UserError
+    from didymosnet.extractors import is_patch_net
     from didymosnet.machine import machine_description
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -152,11 +153,11 @@ def main(argv=None) -> int:
     for spec in [f for f in a.features.split(",") if f]:
         feat, _, wfile = spec.partition("@")
         weights = Path(wfile) if wfile else None
-        if weights is None and "+" in feat and a.weights_dir is not None:
+        if weights is None and is_patch_net(feat) and a.weights_dir is not None:
             weights = a.weights_dir / f"{feat.split('+', 1)[1]}.pt"
         label = f"{feat}@{weights.name}" if wfile else feat
         used = None  # the weights file a dog+/fast+ feature loads (the user tools' default if none given)
-        if "+" in feat:
+        if is_patch_net(feat):
             from didymosnet.defaults import resolve_shipped, tool_weights
 
             used = (resolve_shipped(weights) if weights is not None else tool_weights(feat.split("+", 1)[1])).name

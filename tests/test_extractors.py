@@ -202,3 +202,26 @@ def test_fast_fills_the_count_and_fasto_is_orbs_detection(img):
     at20 = detect_fast(img, 300, mask, edge_threshold=16)
     assert len(at20) == 300 and np.array_equal(few.xy, at20.xy)
     assert not np.array_equal(fast.xy, detect_fast(img, n, mask, edge_threshold=16).xy[: len(fast)])
+
+
+def test_dog_sift_is_sift_on_the_dog_detectors_keypoints(img):
+    """``dog+sift`` describes a patch-net detector's keypoints with SIFT: on ``dogf`` keypoints (OpenCV's
+    own count) it gives the ``sift`` extractor's descriptors exactly (up to the order of keypoints that
+    share a location); with ``dog`` keypoints it fills the count on the masked frame, as ``dog+`` does."""
+    from didymosnet.features.masks import tag_mask
+
+    mask = tag_mask(img.shape)
+    ref = get_extractor("sift", n_features=1000, in_mask=False)(img, mask)
+    ctl = get_extractor("dog+sift", n_features=1000, detector="dogf")(img, mask)
+    assert ctl.meta["feature"] == "dog+sift" and len(ctl) == len(ref) < 1000
+
+    def by_place(f):
+        k = f.keypoints
+        return f.descriptors[np.lexsort((np.round(k.angle, 4), k.xy[:, 0], k.xy[:, 1]))]
+
+    assert np.array_equal(by_place(ref), by_place(ctl))
+    dog = get_extractor("dog+didymosnet", n_features=2000)(img, mask).keypoints
+    full = get_extractor("dog+sift", n_features=2000)(img, mask)
+    assert np.array_equal(full.keypoints.xy, dog.xy) and full.descriptors.shape == (len(dog), 128)
+    with pytest.raises(UserError, match="DoG keypoints"):
+        get_extractor("dog+sift", detector="fast")(img)

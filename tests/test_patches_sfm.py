@@ -66,3 +66,12 @@ def test_sfm_bad_input(tmp_path):
         make_sfm_patches(str(TAG_GIF), tmp_path / "x.h5", frames="0-1", progress=False, log=lambda *a: None)
     assert not (tmp_path / "x.h5").exists()
     assert main(["make-patches", "--sfm", str(TAG_GIF), "--out", str(tmp_path / "y.h5"), "--detector", "fast"]) == 2
+
+
+def test_patch_geometry_follows_the_features_detector():
+    """SfM patches are cut with the geometry of the feature's detector: 31η for every FAST-family prefix
+    (``fast+``, ``fasto+``, ``orb``), 16η for the DoG ones and SIFT."""
+    from didymosnet.tools.sfm_patches import _detector_of
+
+    assert [_detector_of(f) for f in ("orb", "fast+didymosnet_pm", "fasto+didymosnet_pm")] == ["fast"] * 3
+    assert [_detector_of(f) for f in ("sift", "dog+didymosnet", "dogf+didymosnet", "dog0+hynet")] == ["sift"] * 4

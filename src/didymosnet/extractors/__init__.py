@@ -53,6 +53,7 @@ __all__ = [
     "make_extractor",
     "check_features",
     "list_features",
+    "is_patch_net",
     "PRESETS",
     "EXTRACTORS",
     "N_FEATURES",
@@ -77,6 +78,11 @@ EXTRACTORS: dict[str, type] = {
 #: ``conf`` and a one-line description. Options given to :func:`get_extractor` override ``conf``.
 PRESETS: dict[str, dict] = {
     "sift": {"extractor": "sift", "conf": {}, "about": "OpenCV SIFT: DoG + 128-D float"},
+    "dog+sift": {
+        "extractor": "sift",
+        "conf": {"detector": "dog"},
+        "about": "the dog+ detector's keypoints with SIFT descriptors (a control for dog+MODEL)",
+    },
     "orb": {"extractor": "orb", "conf": {}, "about": "OpenCV ORB: FAST pyramid + 256-bit rBRIEF"},
     "dog+hynet": {"extractor": "patchnet", "conf": {}, "about": "DoG, 16η patches, HyNet (PyTorch FP32)"},
     "dog+didymosnet": {
@@ -138,6 +144,12 @@ def check_features(names) -> None:
             raise _unknown(name)
 
 
+def is_patch_net(name: str) -> bool:
+    """True for a ``DETECTOR+MODEL`` feature described by a zoo net (takes ``weights``), False for the
+    other presets (``dog+sift`` included)."""
+    return "+" in name and PRESETS.get(name, {"extractor": "patchnet"})["extractor"] == "patchnet"
+
+
 def get_extractor(name: str, **conf) -> Extractor:
     """An extractor by name with options ``conf`` (UserError lists the valid names)."""
     p = PRESETS.get(name)
@@ -147,7 +159,11 @@ def get_extractor(name: str, **conf) -> Extractor:
         p = {"extractor": "patchnet", "conf": {}}
     cls = EXTRACTORS[p["extractor"]]
     conf = {**p["conf"], **conf}
-    return cls(name, **conf) if cls is PatchNet else cls(**conf)
+    if cls is PatchNet:
+        return cls(name, **conf)
+    ext = cls(**conf)
+    ext.name = name  # a preset's own name (``dog+sift``), stored with its features
+    return ext
 
 
 def make_extractor(
@@ -164,7 +180,7 @@ def make_extractor(
     weights or an optional package are missing."""
     check_features([feature])
     conf = {"n_features": int(n_features)}
-    if "+" in feature:
+    if is_patch_net(feature):
         if weights is None and weights_dir is not None:
             weights = Path(weights_dir) / f"{feature.partition('+')[2]}.pt"
         conf["weights"] = weights

@@ -67,8 +67,10 @@ def resolve_conf(conf: dict | None = None, **overrides) -> dict:
 
 def _detector_of(feature: str) -> str:
     """The patch geometry of a feature's keypoints: FAST-family (31η) or DoG (16η)."""
+    from ..extractors.patchnet import DETECTORS
+
     head = feature.split("+", 1)[0]
-    return "fast" if head in ("fast", "orb") else "sift"
+    return "fast" if head == "orb" else DETECTORS[head][0] if head in DETECTORS else "sift"
 
 
 def _pose(image):
