@@ -78,11 +78,6 @@ EXTRACTORS: dict[str, type] = {
 #: ``conf`` and a one-line description. Options given to :func:`get_extractor` override ``conf``.
 PRESETS: dict[str, dict] = {
     "sift": {"extractor": "sift", "conf": {}, "about": "OpenCV SIFT: DoG + 128-D float"},
-    "dog+sift": {
-        "extractor": "sift",
-        "conf": {"detector": "dog"},
-        "about": "the dog+ detector's keypoints with SIFT descriptors (a control for dog+MODEL)",
-    },
     "orb": {"extractor": "orb", "conf": {}, "about": "OpenCV ORB: FAST pyramid + 256-bit rBRIEF"},
     "dog+hynet": {"extractor": "patchnet", "conf": {}, "about": "DoG, 16η patches, HyNet (PyTorch FP32)"},
     "dog+didymosnet": {
@@ -99,6 +94,11 @@ PRESETS: dict[str, dict] = {
         "extractor": "patchnet",
         "conf": {},
         "about": "DoG from octave 0 (no 2× upsampling), 16η patches, DidymosNet (engine)",
+    },
+    "dog+sift": {
+        "extractor": "sift",
+        "conf": {"detector": "dog"},
+        "about": "the dog+ detector's keypoints with SIFT descriptors (a control for dog+MODEL)",
     },
     "fast+didymosnet_pm": {
         "extractor": "patchnet",
