@@ -17,6 +17,7 @@ SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
 UNIVERSAL = "didymosnet_universal_v5"  # DidymosNet on every body + real frames (issue #16): the user tools' default
 UNIVERSAL_V4 = "didymosnet_universal"  # its start (session 15), kept for the configs that distil from it
 UNIVERSAL_PM = "didymosnet_pm_universal"  # DidymosNet± on the same mix (session 16): shipped, not the default
+UNIVERSAL_PM_V2 = "didymosnet_pm_universal_v2"  # its continuation with the v5 teacher (session 19): the same
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -92,8 +93,9 @@ def eros_fpr95():
     for u in (UNIVERSAL, UNIVERSAL_V4):
         m = load_patch_model("didymosnet", weights=f"pretrained:{u}")
         out[u] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
-    m = load_patch_model("didymosnet_pm", weights=f"pretrained:{UNIVERSAL_PM}")
-    out[UNIVERSAL_PM] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
+    for u in (UNIVERSAL_PM, UNIVERSAL_PM_V2):
+        m = load_patch_model("didymosnet_pm", weights=f"pretrained:{u}")
+        out[u] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
     return out
 
 
@@ -107,7 +109,7 @@ def test_held_out_fpr95(eros_fpr95, tmp_path):
     assert f["didymosnet"] < 0.8 * f["sift"], f
     # the universal net saw other Eros renders (SEED=1 scenes, not these) and beats the Bennu-only one
     assert f[UNIVERSAL] < f["didymosnet"] and f[UNIVERSAL_V4] < f["didymosnet"], f
-    assert f[UNIVERSAL_PM] < f["didymosnet_pm"], f  # likewise the universal ± (session 16)
+    assert f[UNIVERSAL_PM] < f["didymosnet_pm"] and f[UNIVERSAL_PM_V2] < f["didymosnet_pm"], f  # likewise the universal ±
     assert f["hynet"] <= f["sift"], f
     ds = PatchDataset(SAMPLE)
     torch.manual_seed(0)
