@@ -159,11 +159,7 @@ def get_extractor(name: str, **conf) -> Extractor:
         p = {"extractor": "patchnet", "conf": {}}
     cls = EXTRACTORS[p["extractor"]]
     conf = {**p["conf"], **conf}
-    if cls is PatchNet:
-        return cls(name, **conf)
-    ext = cls(**conf)
-    ext.name = name  # a preset's own name (``dog+sift``), stored with its features
-    return ext
+    return cls(name, **conf)  # every extractor takes its (preset) name, stored with its features
 
 
 def make_extractor(

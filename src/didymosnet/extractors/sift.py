@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..features.detect import Keypoints
 from ..errors import UserError
-from .base import N_FEATURES, Extractor, Features
+from ..features.detect import Keypoints
+from .base import N_FEATURES, Extractor, Features, limit
 
 
 class SIFT(Extractor):
@@ -52,8 +52,7 @@ class SIFT(Extractor):
         det, kw = DETECTORS[self.conf["detector"]]
         if det != "sift":
             raise UserError(f"the sift descriptor takes DoG keypoints; {self.conf['detector']!r} is a {det} detector")
-        kp = detect_sift(img, n, mask, **kw)
-        kp = kp.select(np.arange(min(n, len(kp))))
+        kp = limit(detect_sift(img, n, mask, **kw), n)
         if len(kp) == 0:
             return self.empty()
         sift = cv2.SIFT_create(contrastThreshold=self.conf["contrast_threshold"], enable_precise_upscale=True)

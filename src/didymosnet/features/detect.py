@@ -184,10 +184,20 @@ def detect_sift(
     sift = cv2.SIFT_create(nfeatures=0 if count_all else int(n_features), **sift_params)
     m = None if mask is None else (np.asarray(mask) != 0).astype(np.uint8)
     if first_octave == -1:
-        kp = _sorted(Keypoints.from_cv(sift.detect(img, m), "sift"))
-        return kp.select(np.arange(min(len(kp), n_features))) if count_all else kp
-    if first_octave != 0:
+        kp = Keypoints.from_cv(sift.detect(img, m), "sift")
+    elif first_octave == 0:
+        kp = _octave0(sift, img, m)
+    else:
         raise ValueError(f'first_octave must be -1, 0 or "auto", got {first_octave!r}')
+    kp = _sorted(kp)
+    return kp.select(np.arange(min(len(kp), n_features))) if count_all else kp  # (else OpenCV kept n)
+
+
+def _octave0(sift, img: np.ndarray, m: np.ndarray | None) -> Keypoints:
+    """``sift``'s keypoints of the octaves ≥ 0 of ``img`` (mask ``m``): detected on the image halved,
+    which OpenCV upsamples back, and mapped to the input's pixels, scales and octaves."""
+    import cv2
+
     h, w = img.shape
     hh, wh = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     small = cv2.resize(img, (wh, hh), interpolation=cv2.INTER_AREA)
@@ -203,8 +213,7 @@ def detect_sift(
             kp.octave + 1,
             "sift",
         )
-    kp = _sorted(kp)
-    return kp.select(np.arange(min(len(kp), n_features))) if count_all else kp
+    return kp
 
 
 def detect_fast(
