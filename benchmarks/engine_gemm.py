@@ -72,8 +72,10 @@ gemm_u32_256 = njit(error_model="numpy")(_four_channel)
 
 
 @njit(error_model="numpy")
-def gemm_tile(rows, wt, P, kw, cout, acc, z):
-    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, acc, z, z, False)
+def gemm_tile(rows, wbits, P, kw, cout, acc, z):
+    """The engine's GEMM; wbits = the weights then their nibbles, as the engine's weight array."""
+    n = kw * cout
+    K._xnor_gemm(rows, wbits[:n], wbits[n:], P, kw, cout, kw * 32, acc, z, z, False)
 
 
 @njit(error_model="numpy")
@@ -250,7 +252,8 @@ def run(repeats: int = 5) -> dict:
             wide = name == "u64"
             acc = _aligned(np.zeros(4 * P, np.uint64 if wide else np.uint32))
             z = np.zeros(cout * P, np.float32)
-            args[name] = (r64, w64, P, kw64, cout, acc, z) if wide else (r32, w32, P, kw, cout, acc, z)
+            w = np.concatenate([w32, K.nibble_weights(w32)]) if name == "tile" else w32
+            args[name] = (r64, w64, P, kw64, cout, acc, z) if wide else (r32, w, P, kw, cout, acc, z)
             fn(*args[name])
         ref = args["tile"][-1].copy()
         for name in ("u32", "u32_256", "u32_tiled", "u32_regblk"):

@@ -26,15 +26,20 @@ def test_tsum_matches_torch_sum(n):
 
 def test_gemm_uses_the_targets_popcount():
     """The GEMM compiles to the popcount of the numba target (kernel_target): 16-lane vpopcntd on
-    AVX-512 VPOPCNTDQ, the POPCNT instruction on e.g. Haswell, a bit-trick expansion on plain x86-64."""
+    AVX-512 VPOPCNTDQ, the POPCNT instruction on e.g. Haswell (plus the nibble tile's 256-bit vpshufb
+    wherever AVX2 lacks VPOPCNTDQ), a bit-trick expansion on plain x86-64."""
     from numba import njit
 
     f = njit(K._xnor_gemm.py_func, error_model="numpy")  # uncached copy, so the asm is inspectable
     rows = np.zeros(64 * 9, np.uint32)
     z = np.zeros(32 * 64, np.float32)
-    f(rows, np.zeros(32 * 9, np.uint32), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32), True)
+    wt = np.zeros(32 * 9, np.uint32)
+    f(rows, wt, K.nibble_weights(wt), 64, 9, 32, 288, np.zeros(4 * 64, np.uint32), z, np.zeros(160, np.float32), True)
     asm = "\n".join(f.inspect_asm().values())
     target = K.kernel_target()
+    assert ("nibble" in target["gemm_tile"]) == K.TILE_NIBBLE
+    if K.TILE_NIBBLE:  # x86 AVX2 without VPOPCNTDQ: the register tile's table lookups
+        assert re.search(r"vpshufb\s.*%ymm", asm) and K.TILE_P == 8
     cpu = target["cpu_name"]
     if "NEON" in target["popcount"]:  # AArch64: the byte popcount of ASIMD
         assert re.search(r"\bcnt\s+v\d+\.(8|16)b", asm)
@@ -53,7 +58,7 @@ def test_gemm_matches_numpy():
     rows = rng.integers(0, 2**32, P * kw, dtype=np.uint64).astype(np.uint32)
     wt = rng.integers(0, 2**32, cout * kw, dtype=np.uint64).astype(np.uint32)
     z = np.zeros(cout * P, np.float32)
-    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, z, False)
+    K._xnor_gemm(rows, wt, K.nibble_weights(wt), P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, z, False)
     rb = np.unpackbits(rows.reshape(kw, P).T.copy().view(np.uint8), axis=1).astype(np.int64) * 2 - 1
     wb = np.unpackbits(wt.reshape(cout, kw).view(np.uint8), axis=1).astype(np.int64) * 2 - 1
     np.testing.assert_array_equal(z.reshape(cout, P), (wb @ rb.T).astype(np.float32))
@@ -103,7 +108,7 @@ def test_small_gemm_matches_gemm(P):
     wt = rng.integers(0, 2**32, cout * kw, dtype=np.uint64).astype(np.uint32)
     bias = rng.standard_normal(cout).astype(np.float32)
     a, b = np.zeros(cout * P, np.float32), np.zeros(cout * P, np.float32)
-    K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), a, bias, True)
+    K._xnor_gemm(rows, wt, K.nibble_weights(wt), P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), a, bias, True)
     wtt = np.ascontiguousarray(wt.reshape(cout, kw).T).reshape(-1)
     K._xnor_gemm_small(rows, wtt, P, kw, cout, kw * 32, np.zeros(cout, np.uint32), b, bias, True)
     np.testing.assert_array_equal(a, b)
@@ -129,7 +134,7 @@ def test_register_tile_gemm_matches_numpy(P, cout, kw):
     dot = (wb @ rb.T).astype(np.float32)
     for epi in (False, True):
         z = np.full(cout * P, np.nan, np.float32)
-        K._xnor_gemm(rows, wt, P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, bias, epi)
+        K._xnor_gemm(rows, wt, K.nibble_weights(wt), P, kw, cout, kw * 32, np.zeros(4 * P, np.uint32), z, bias, epi)
         np.testing.assert_array_equal(z.reshape(cout, P), dot + bias[:, None] if epi else dot)
 
 

@@ -24,12 +24,11 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 # Layer-table columns (int64) of a binary conv layer.
-(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE, T_NPAD, T_KK, T_WTOFF, T_FBLK) = (
-    range(17)
-)
-N_COLS = 17
+(T_CIN, T_COUT, T_K, T_S, T_PAD, T_HIN, T_HOUT, T_CW, T_KW, T_WOFF, T_FOFF, T_SCAL, T_MODE, T_NPAD, T_KK, T_WTOFF, T_FBLK,
+ T_WNOFF) = range(18)  # fmt: skip
+N_COLS = 18
 SMALL_P = 16  # layers with at most this many output pixels use the channel-vectorised GEMM
-TILE_M, TILE_P = 8, 16  # register tile of the popcount GEMM: output channels × pixels (one zmm)
+TILE_M = 8  # register tile of the popcount GEMM: output channels (× TILE_P pixels, below)
 MODE_BITS, MODE_FLOAT, MODE_HEAD = 0, 1, 2
 F32 = np.float32
 U64 = np.uint64  # loop indices of the copy/element loops: see _im2col_t
@@ -73,6 +72,33 @@ def _has_vpopcntdq() -> bool:
 # summed in bytes over runs of 31 words and widened once per run (:func:`xnor_tile`).
 TILE_BYTE_POPCOUNT = not _has_vpopcntdq()
 TILE_BYTE_RUN = 31  # words per byte-accumulated run: ≤ 8 per byte per word, 31·8 = 248 < 256
+_AVX2_CPUS = {"haswell", "broadwell", "skylake", "skylake-avx512", "cascadelake", "cooperlake", "cannonlake",
+              "icelake-client", "icelake-server", "tigerlake", "rocketlake", "sapphirerapids", "alderlake",
+              "raptorlake", "meteorlake", "znver1", "znver2", "znver3", "znver4", "znver5"}  # fmt: skip
+
+
+def _has_avx2() -> bool:
+    """Whether the numba target is x86-64 with AVX2 (``vpshufb`` on 256-bit vectors)."""
+    from llvmlite import binding as llvm
+
+    if not llvm.get_process_triple().startswith("x86_64"):
+        return False
+    name, have, implied = _target_features()
+    return name in _AVX2_CPUS if implied else "avx2" in have
+
+
+# x86 with AVX2 but without VPOPCNTDQ (e.g. AMD Zen 2/3, Intel Haswell–Alder Lake): the tile counts
+# bits by nibble-table lookups (vpshufb) with the weights' nibbles split at load time (nibble_weights),
+# 8 pixels (one ymm) per tile; elsewhere 16 pixels (one zmm, or what the target splits it into).
+TILE_NIBBLE = TILE_BYTE_POPCOUNT and _has_avx2()
+TILE_P = 8 if TILE_NIBBLE else 16
+
+
+def nibble_weights(wt: np.ndarray) -> np.ndarray:
+    """(C_out·kw,) uint32 binary weights → (C_out·kw·2,) uint32: per word its low and high nibbles
+    (w & 0x0F0F0F0F, (w >> 4) & 0x0F0F0F0F), interleaved; the weights of the nibble tile."""
+    wt = np.asarray(wt, np.uint32)
+    return np.stack([wt & np.uint32(0x0F0F0F0F), (wt >> np.uint32(4)) & np.uint32(0x0F0F0F0F)], axis=-1).reshape(-1)
 
 
 def kernel_target() -> dict:
@@ -105,7 +131,13 @@ def kernel_target() -> dict:
             else "no popcount instruction (LLVM's bit-trick expansion)"
         )
     forced = bool(config.CPU_NAME or os.environ.get("NUMBA_CPU_FEATURES") is not None)
-    tile = "vpopcntd per 32-bit lane" if not TILE_BYTE_POPCOUNT else f"byte popcounts, widened every {TILE_BYTE_RUN} words"
+    tile = (
+        "vpopcntd per 32-bit lane"
+        if not TILE_BYTE_POPCOUNT
+        else f"nibble lookups (vpshufb), widened every {TILE_BYTE_RUN} words"
+        if TILE_NIBBLE
+        else f"byte popcounts, widened every {TILE_BYTE_RUN} words"
+    )
     out = {"cpu_name": name, "forced": forced, "popcount": path, "gemm_tile": tile}
     if config.CPU_NAME and config.CPU_FEATURES is None:
         out["warning"] = "NUMBA_CPU_NAME without NUMBA_CPU_FEATURES keeps the host's features"
@@ -320,16 +352,47 @@ def sign_pack_tile(typingctx, z, zoff, n, fb, C, r, c0, out, ooff):
     return sig, codegen
 
 
-def _tile_bytes_loop(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat):
-    """The K loop of :func:`xnor_tile` for targets without a 32-bit-lane vector popcount: per
-    word the byte popcounts of the 64 bytes (``llvm.ctpop.v64i8``: a nibble-table shuffle on
-    AVX2/AVX-512BW, NEON ``cnt``) are added as bytes; after each run of TILE_BYTE_RUN words the
-    four bytes of each 32-bit lane are summed into the lane's accumulator. The same integers as
-    the 32-bit popcount (every byte sum stays below 256), in ~8 instead of ~13 vector
-    operations per word and channel. Returns the TILE_M accumulators, builder positioned after the loop."""
+def _tile_byte_runs(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat):
+    """The K loop of :func:`xnor_tile` for targets without a 32-bit-lane vector popcount: per word
+    and channel the popcounts of the bytes of r ^ w are added as bytes; after each run of
+    TILE_BYTE_RUN words the four bytes of each 32-bit lane are summed into the lane's accumulator.
+    The same integers as the 32-bit popcount (every byte sum stays below 256). The byte counts:
+
+    * ``TILE_NIBBLE`` (x86 AVX2): two 16-entry table lookups (``vpshufb``) of the nibbles,
+      popcount(r_lo ^ w_lo) + popcount(r_hi ^ w_hi); the row's nibbles are split once per word for
+      all TILE_M channels and the weights' at load time (wp holds :func:`nibble_weights`, channel
+      stride 2·kw), so a channel costs two broadcast loads, two xors, two shuffles and two byte adds
+      per word (~8 vector operations with ``llvm.ctpop.v32i8``, which splits r ^ w per channel);
+    * else ``llvm.ctpop`` of the bytes (a nibble-table shuffle on AVX-512BW, NEON ``cnt``, LLVM's
+      bit trick on plain x86-64).
+
+    Returns the TILE_M accumulators, builder positioned after the loop."""
     i8, i32, i64 = ir.IntType(8), ir.IntType(32), ir.IntType(64)
     vi, vb = ir.VectorType(i32, TILE_P), ir.VectorType(i8, 4 * TILE_P)
-    ctpop = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vb, [vb]), f"llvm.ctpop.v{4 * TILE_P}i8")
+    if TILE_NIBBLE:
+        pshufb = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vb, [vb, vb]), "llvm.x86.avx2.pshuf.b")
+        lut = ir.Constant(vb, [bin(i % 16).count("1") for i in range(4 * TILE_P)])
+        m4, s4 = ir.Constant(vi, [0x0F0F0F0F] * TILE_P), ir.Constant(vi, [4] * TILE_P)
+    else:
+        ctpop = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vb, [vb]), f"llvm.ctpop.v{4 * TILE_P}i8")
+
+    def counts(w):
+        r = builder.load(builder.bitcast(builder.gep(rp, [builder.add(roff_, builder.mul(w, P_))]), vi.as_pointer()), align=4)
+        out = []
+        if TILE_NIBBLE:
+            rlo, rhi = builder.and_(r, m4), builder.and_(builder.lshr(r, s4), m4)
+            for j in range(TILE_M):
+                o = builder.add(woff_, builder.add(builder.mul(kw_, ir.Constant(i64, 2 * j)), builder.shl(w, ir.Constant(i64, 1))))
+                lo, hi = (builder.load(builder.gep(wp, [builder.add(o, ir.Constant(i64, h))])) for h in (0, 1))
+                plo = builder.call(pshufb, [lut, builder.bitcast(builder.xor(rlo, splat(lo, vi)), vb)])
+                out.append(builder.add(plo, builder.call(pshufb, [lut, builder.bitcast(builder.xor(rhi, splat(hi, vi)), vb)])))
+        else:
+            wrow = builder.add(woff_, w)
+            for j in range(TILE_M):
+                wv = builder.load(builder.gep(wp, [builder.add(wrow, builder.mul(kw_, ir.Constant(i64, j)))]))
+                out.append(builder.call(ctpop, [builder.bitcast(builder.xor(r, splat(wv, vi)), vb)]))
+        return out
+
     outer = builder.append_basic_block("xnor_tile.run")
     inner = builder.append_basic_block("xnor_tile.loop")
     widen = builder.append_basic_block("xnor_tile.widen")
@@ -354,12 +417,7 @@ def _tile_bytes_loop(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat):
         a = builder.phi(vb)
         a.add_incoming(ir.Constant(vb, [0] * 4 * TILE_P), outer)
         accb.append(a)
-    r = builder.load(builder.bitcast(builder.gep(rp, [builder.add(roff_, builder.mul(w, P_))]), vi.as_pointer()), align=4)
-    wrow = builder.add(woff_, w)
-    newb = []
-    for j, a in enumerate(accb):
-        wv = builder.load(builder.gep(wp, [builder.add(wrow, builder.mul(kw_, ir.Constant(i64, j)))]))
-        newb.append(builder.add(a, builder.call(ctpop, [builder.bitcast(builder.xor(r, splat(wv, vi)), vb)])))
+    newb = [builder.add(a, c) for a, c in zip(accb, counts(w))]
     w_next = builder.add(w, ir.Constant(i64, 1))
     w.add_incoming(w_next, inner)
     for a, n in zip(accb, newb):
@@ -388,13 +446,14 @@ def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, e
 
     For j < TILE_M and i < TILE_P: z[zoff + j·P + i] = float32(kk − 2·Σ_w popcount(
     rows[roff + w·P + i] ^ wt[woff + j·kw + w])), + bias[boff + j] if ``epi`` (one float32
-    rounding, as torch). Written as LLVM IR with explicit <16 x i32> vectors: the TILE_M
+    rounding, as torch). Written as LLVM IR with explicit <TILE_P x i32> vectors: the TILE_M
     accumulators live in registers for the whole loop over the kw words, so each row vector
     is loaded once for TILE_M xor/popcount/add triples and nothing is stored until the end.
     numba's loop vectoriser keeps the accumulators in memory instead (the 4-channel loop of
     :func:`_xnor_gemm`, 2.0–2.5× slower, ``benchmarks/engine_gemm.py``). Without VPOPCNTDQ
     (``TILE_BYTE_POPCOUNT``) the popcounts are summed in bytes and widened once per run of words
-    (:func:`_tile_bytes_loop`; same integers). The caller keeps every index in bounds and kw ≥ 1."""
+    (:func:`_tile_byte_runs`; same integers); with ``TILE_NIBBLE``, wt is :func:`nibble_weights`
+    of the weights (channel j at woff + 2·j·kw). The caller keeps every index in bounds and kw ≥ 1."""
     sig = types.void(rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, epi)
 
     def codegen(context, builder, sig, args):
@@ -416,7 +475,7 @@ def xnor_tile(typingctx, rows, roff, P, wt, woff, kw, z, zoff, kk, bias, boff, e
 
         entry = builder.basic_block
         if TILE_BYTE_POPCOUNT:
-            new = _tile_bytes_loop(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat)
+            new = _tile_byte_runs(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat)
         else:
             loop = builder.append_basic_block("xnor_tile.loop")
             done = builder.append_basic_block("xnor_tile.done")
@@ -732,11 +791,12 @@ def _im2col_t(a_in, rows, hin_p, cw, k, s, hout):
 
 
 @njit(cache=True, error_model="numpy")
-def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
+def _xnor_gemm(rows, wt, wn, P, kw, cout, kk, acc, z, bias, epi):
     """z[co, p] = float32(K − 2·Σ_w popcount(rows[w, p] ^ wt[co, w])), the ±1 dot product;
     with ``epi`` also + bias[co] (one float32 rounding, as torch).
 
-    rows (kw, P) uint32 (transposed im2col), wt (C_out, kw) uint32; acc ≥ 4·P uint32.
+    rows (kw, P) uint32 (transposed im2col), wt (C_out, kw) uint32; wn = nibble_weights(wt) where
+    ``TILE_NIBBLE`` (else unused, may be empty); acc ≥ 4·P uint32.
     When P is a multiple of TILE_P, blocks of TILE_M channels run as register tiles
     (:func:`xnor_tile`). The remaining channels (and every channel when P is not a multiple of
     TILE_P) take the older loop: four output channels per pass, each row word loaded once for
@@ -750,7 +810,10 @@ def _xnor_gemm(rows, wt, P, kw, cout, kk, acc, z, bias, epi):
         c0 = cout - cout % TILE_M
         for co in range(0, c0, TILE_M):
             for p0 in range(0, P, TILE_P):
-                xnor_tile(rows, p0, P, wt, co * kw, kw, z, co * P + p0, kk, bias, co, epi)
+                if TILE_NIBBLE:
+                    xnor_tile(rows, p0, P, wn, 2 * co * kw, kw, z, co * P + p0, kk, bias, co, epi)
+                else:
+                    xnor_tile(rows, p0, P, wt, co * kw, kw, z, co * P + p0, kk, bias, co, epi)
     c4 = c0 + (cout - c0) // 4 * 4
     for co in range(c0, c4, 4):
         acc[: 4 * P] = 0
@@ -819,7 +882,8 @@ def _layer_gemm(tab, rows, wbits, acc, z, bias, epi):
         _xnor_gemm_small(rows, wtt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
     else:
         wt = wbits[tab[T_WOFF] : tab[T_WOFF] + kw * cout]
-        _xnor_gemm(rows, wt, P, kw, cout, tab[T_KK], acc, z, bias, epi)
+        wn = wbits[tab[T_WNOFF] : tab[T_WNOFF] + 2 * kw * cout] if tab[T_WNOFF] >= 0 else wbits[:0]
+        _xnor_gemm(rows, wt, wn, P, kw, cout, tab[T_KK], acc, z, bias, epi)
 
 
 @njit(cache=True, error_model="numpy")

@@ -369,11 +369,14 @@ class Engine:
             row[K.T_CW], row[K.T_KW], row[K.T_WOFF], row[K.T_FOFF] = cin // 32, kw, woff, foff
             row[K.T_SCAL] = {"none": 0, "k": 1, "ijk": 2}[ly.get("scaling", "none")]
             row[K.T_MODE], row[K.T_NPAD], row[K.T_KK] = mode, npad, k * k * cin
-            row[K.T_WTOFF] = -1
+            row[K.T_WTOFF] = row[K.T_WNOFF] = -1
             row[K.T_FBLK] = fblk if mode == K.MODE_FLOAT else 0
             if ly["hout"] ** 2 <= K.SMALL_P:  # + a transposed copy for the channel-vectorised GEMM
                 row[K.T_WTOFF] = woff + len(w)
                 w = np.concatenate([w, np.ascontiguousarray(w.reshape(cout, kw).T).reshape(-1)])
+            elif K.TILE_NIBBLE:  # + the weights' nibbles for the AVX2 register tile
+                row[K.T_WNOFF] = woff + len(w)
+                w = np.concatenate([w, K.nibble_weights(w)])
             tabs.append(row)
             wparts.append(w)
             fparts.append(f)
