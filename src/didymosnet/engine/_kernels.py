@@ -381,8 +381,9 @@ def _tile_byte_runs(builder, entry, rp, wp, roff_, P_, woff_, kw_, splat):
         out = []
         if TILE_NIBBLE:
             rlo, rhi = builder.and_(r, m4), builder.and_(builder.lshr(r, s4), m4)
+            w2 = builder.add(woff_, builder.shl(w, ir.Constant(i64, 1)))
             for j in range(TILE_M):
-                o = builder.add(woff_, builder.add(builder.mul(kw_, ir.Constant(i64, 2 * j)), builder.shl(w, ir.Constant(i64, 1))))
+                o = builder.add(w2, builder.mul(kw_, ir.Constant(i64, 2 * j)))
                 lo, hi = (builder.load(builder.gep(wp, [builder.add(o, ir.Constant(i64, h))])) for h in (0, 1))
                 plo = builder.call(pshufb, [lut, builder.bitcast(builder.xor(rlo, splat(lo, vi)), vb)])
                 out.append(builder.add(plo, builder.call(pshufb, [lut, builder.bitcast(builder.xor(rhi, splat(hi, vi)), vb)])))
