@@ -146,6 +146,26 @@ def test_bad_inputs_each_one_line_others_processed(tmp_path, capsys):
         assert len(f["tiff16.tif/keypoints"]) == 200
 
 
+def test_every_image_failing_writes_no_file_and_keeps_the_old_one(tmp_path, capsys):
+    """Only undecodable inputs: exit 1, one line each, and no (empty) features file appears; with
+    --overwrite a features file already at --out is kept as it was, not replaced by an empty one."""
+    d = tmp_path / "imgs"
+    d.mkdir()
+    (d / "corrupt.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really a png")
+    (d / "empty.jpg").write_bytes(b"")
+    out = tmp_path / "f.h5"
+    assert _cli("extract", d, "--features", "sift", "--n-features", "50", "--out", out) == 1
+    cap = capsys.readouterr()
+    assert not out.exists() and not list(tmp_path.glob("f.h5*"))
+    assert "not written: all 2 images failed" in cap.out
+    assert cap.err.count("didymosnet extract: skipped ") == 2  # (the progress bar shares stderr)
+    shutil.copy(tag_frames()[0], tmp_path / "good.png")
+    assert _cli("extract", tmp_path / "good.png", "--features", "orb", "--n-features", "50", "--out", out, "--quiet") == 0
+    before = out.read_bytes()
+    assert _cli("extract", d, "--features", "sift", "--out", out, "--overwrite", "--quiet") == 1
+    assert out.read_bytes() == before and sorted(p.name for p in tmp_path.glob("f.h5*")) == ["f.h5"]
+
+
 def test_big_image_downscaled_keypoints_in_original_pixels(tmp_path):
     """An 8k×8k image is detected at --max-side and keypoints come back in original pixels."""
     cells = ((np.add.outer(np.arange(32), np.arange(32)) % 2) * 180 + 40).astype(np.uint8)

@@ -71,5 +71,8 @@ def run(args) -> int:
     if not args.quiet:
         kp = list(r.n_keypoints.values())
         mean = f", {sum(kp) / len(kp):.0f} keypoints/image" if kp else ""
-        print(f"{args.out}: {len(r.written)} written{mean}, {len(r.skipped)} already there, {len(r.failed)} failed")
+        if r.written or r.skipped:
+            print(f"{args.out}: {len(r.written)} written{mean}, {len(r.skipped)} already there, {len(r.failed)} failed")
+        else:
+            print(f"{args.out}: not written: all {len(r.failed)} images failed")
     return 1 if r.failed else 0

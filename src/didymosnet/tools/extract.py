@@ -120,5 +120,8 @@ def extract_features(
         res.written.append(it.name)
         res.n_keypoints[it.name] = len(d["keypoints"])
     if target != out:
-        os.replace(target, out)
+        if res.written or res.skipped:
+            os.replace(target, out)
+        else:  # every image failed: no empty file appears, and a file already at `out` stays as it was
+            target.unlink(missing_ok=True)
     return res
