@@ -72,25 +72,26 @@ def _has_vpopcntdq() -> bool:
 # summed in bytes over runs of 31 words and widened once per run (:func:`xnor_tile`).
 TILE_BYTE_POPCOUNT = not _has_vpopcntdq()
 TILE_BYTE_RUN = 31  # words per byte-accumulated run: ≤ 8 per byte per word, 31·8 = 248 < 256
-_AVX2_CPUS = {"haswell", "broadwell", "skylake", "skylake-avx512", "cascadelake", "cooperlake", "cannonlake",
-              "icelake-client", "icelake-server", "tigerlake", "rocketlake", "sapphirerapids", "alderlake",
-              "raptorlake", "meteorlake", "znver1", "znver2", "znver3", "znver4", "znver5"}  # fmt: skip
+_AVX2_CPUS = {"haswell", "broadwell", "skylake", "alderlake", "raptorlake", "meteorlake", "znver1", "znver2",
+              "znver3"}  # fmt: skip
 
 
-def _has_avx2() -> bool:
-    """Whether the numba target is x86-64 with AVX2 (``vpshufb`` on 256-bit vectors)."""
+def _has_avx2_only() -> bool:
+    """Whether the numba target is x86-64 with AVX2 (256-bit ``vpshufb``) but without AVX-512BW (whose
+    512-bit byte popcount the byte tile uses as it is, e.g. Skylake-SP)."""
     from llvmlite import binding as llvm
 
     if not llvm.get_process_triple().startswith("x86_64"):
         return False
     name, have, implied = _target_features()
-    return name in _AVX2_CPUS if implied else "avx2" in have
+    return name in _AVX2_CPUS if implied else "avx2" in have and "avx512bw" not in have
 
 
-# x86 with AVX2 but without VPOPCNTDQ (e.g. AMD Zen 2/3, Intel Haswell–Alder Lake): the tile counts
-# bits by nibble-table lookups (vpshufb) with the weights' nibbles split at load time (nibble_weights),
-# 8 pixels (one ymm) per tile; elsewhere 16 pixels (one zmm, or what the target splits it into).
-TILE_NIBBLE = TILE_BYTE_POPCOUNT and _has_avx2()
+# x86 with AVX2 but neither VPOPCNTDQ nor AVX-512BW (e.g. AMD Zen 1-3, Intel Haswell, Alder Lake): the
+# tile counts bits by nibble-table lookups (vpshufb) with the weights' nibbles split at load time
+# (nibble_weights), 8 pixels (one ymm) per tile; elsewhere 16 pixels (one zmm, or what the target splits
+# it into).
+TILE_NIBBLE = TILE_BYTE_POPCOUNT and _has_avx2_only()
 TILE_P = 8 if TILE_NIBBLE else 16
 
 
