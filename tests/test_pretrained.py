@@ -18,6 +18,7 @@ UNIVERSAL = "didymosnet_universal_v5"  # DidymosNet on every body + real frames 
 UNIVERSAL_V4 = "didymosnet_universal"  # its start (session 15), kept for the configs that distil from it
 UNIVERSAL_PM = "didymosnet_pm_universal"  # DidymosNet± on the same mix (session 16): shipped, not the default
 UNIVERSAL_PM_V2 = "didymosnet_pm_universal_v2"  # its continuation with the v5 teacher (session 19): the same
+UNIVERSAL_PMP = "didymosnet_pmp_universal"  # DidymosNet±′ staged from UNIVERSAL_PM_V2 (session 20): not the default
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -96,6 +97,8 @@ def eros_fpr95():
     for u in (UNIVERSAL_PM, UNIVERSAL_PM_V2):
         m = load_patch_model("didymosnet_pm", weights=f"pretrained:{u}")
         out[u] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
+    m = load_patch_model("didymosnet_pmp", weights=f"pretrained:{UNIVERSAL_PMP}")
+    out[UNIVERSAL_PMP] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
     return out
 
 
@@ -110,6 +113,7 @@ def test_held_out_fpr95(eros_fpr95, tmp_path):
     # the universal net saw other Eros renders (SEED=1 scenes, not these) and beats the Bennu-only one
     assert f[UNIVERSAL] < f["didymosnet"] and f[UNIVERSAL_V4] < f["didymosnet"], f
     assert f[UNIVERSAL_PM] < f["didymosnet_pm"] and f[UNIVERSAL_PM_V2] < f["didymosnet_pm"], f  # likewise the universal ±
+    assert f[UNIVERSAL_PMP] < f["didymosnet_pmp"], f  # and the universal ±′
     assert f["hynet"] <= f["sift"], f
     ds = PatchDataset(SAMPLE)
     torch.manual_seed(0)
