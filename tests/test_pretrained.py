@@ -18,7 +18,7 @@ UNIVERSAL = "didymosnet_universal_v5"  # DidymosNet on every body + real frames 
 UNIVERSAL_V4 = "didymosnet_universal"  # its start (session 15), kept for the configs that distil from it
 UNIVERSAL_PM = "didymosnet_pm_universal"  # DidymosNet± on the same mix (session 16): shipped, not the default
 UNIVERSAL_PM_V2 = "didymosnet_pm_universal_v2"  # its continuation with the v5 teacher (session 19): the same
-UNIVERSAL_PMP = "didymosnet_pmp_universal"  # DidymosNet±′ staged from UNIVERSAL_PM_V2 (session 20): not the default
+UNIVERSAL_PMP = "didymosnet_pmp_universal"  # DidymosNet±′ staged from UNIVERSAL_PM_V2 (session 20): the tools' ±′
 SAMPLE = Path(__file__).parent / "data" / "eros_sample.h5"
 
 
@@ -68,6 +68,8 @@ def test_user_tools_default_to_universal_tables_to_bennu_only():
     assert load_describer("didymosnet", cache=False).weights == universal
     assert make_extractor("dog+didymosnet", 100).describer.weights == universal
     assert load_describer("didymosnet_pm", cache=False).weights == WEIGHTS_DIR / "didymosnet_pm.pt"
+    assert make_extractor("fast+didymosnet_pmp", 100).describer.weights == WEIGHTS_DIR / f"{UNIVERSAL_PMP}.pt"
+    assert load_patch_model("didymosnet_pmp").weights == WEIGHTS_DIR / "didymosnet_pmp.pt"  # Table 1: Bennu-only
     assert make_extractor("dog+didymosnet", 100, weights="pretrained:didymosnet").describer.weights == bennu
     assert load_patch_model("didymosnet").weights == bennu  # eval patches (Table 1)
     ext, why = _extractor_or_reason("dog+didymosnet", 100)  # eval stereo (Table 2)

@@ -81,7 +81,8 @@ def default_of(obj, name: str):
 
 WEIGHTS_HELP = (
     "weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped file of the user tools, "
-    "pretrained:didymosnet_universal_v5 for didymosnet, else MODEL.pt; pretrained:didymosnet = the Bennu-only net)"
+    "pretrained:didymosnet_universal_v5 for didymosnet, pretrained:didymosnet_pmp_universal for didymosnet_pmp, else "
+    "MODEL.pt; pretrained:didymosnet = the Bennu-only net)"
 )
 MASK_HELP = (
     "mask image (nonzero = use), 'tag' (the built-in TAGSAM arm mask) or 'none'; default: 'tag' for "

@@ -123,7 +123,7 @@ def load_describer(
 ) -> Describer:
     """The descriptor of zoo ``model`` with ``weights`` (a file or ``pretrained:NAME``; None: the shipped
     file of the user tools, :func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal_v5.pt`` for
-    ``didymosnet``, else ``<model>.pt``).
+    ``didymosnet``, ``didymosnet_pmp_universal.pt`` for ``didymosnet_pmp``, else ``<model>.pt``).
 
     ``backend``: "engine" or "torch"; None picks the engine for nets with binary layers.
     ``threads``: engine threads (None: the engine's default). ``allow_random``: without
