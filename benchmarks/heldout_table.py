@@ -22,11 +22,15 @@ BINARY_GOAL = {"didymosnet_pm": ("≤ ½ SIFT", 0.5), "didymosnet_pmp": ("≤ SI
 
 
 def _table(path: Path) -> tuple[dict, list[str], dict]:
-    d = json.loads(Path(path).read_text())
+    try:
+        d = json.loads(Path(path).read_text())
+        results = d["results"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"heldout_table.py: {path}: not a readable `didymosnet eval patches --json` file ({e!r})") from None
     t: dict[str, dict[str, float]] = {}
     files: list[str] = []
     weights: dict[str, str] = {}
-    for r in d["results"]:
+    for r in results:
         f = Path(r["dataset"]).stem
         if f not in files:
             files.append(f)
