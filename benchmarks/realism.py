@@ -106,6 +106,7 @@ def matched_campaign(body: str, size: int, fov_deg: float = 20.0) -> tuple:
             g.get("site", False),
             g.get("cone_deg", 0.0),
             g.get("emission_deg"),
+            g.get("camera"),
         )
         for i, g in enumerate(geo)
     )

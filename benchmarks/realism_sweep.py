@@ -4,7 +4,8 @@
 
 ``VARIANTS_JSON``: ``{"name": {"detail": {...}, "camera": {...}, "render": {...},
 "campaign": [[name, weight, [alt_lo, alt_hi], [phase_lo, phase_hi], site?, cone_deg?], ...] or "matched"}, ...}``
-(with ``"matched"``, ``"weights": [w, ...]`` sets the weight of each real frame's geometry),
+(with ``"matched"``, ``"weights": [w, ...]`` sets the weight of each real frame's geometry and
+``"phase_camera": [{...} or null, ...]`` its camera overrides, e.g. a ground product's ``deblur``),
 each on top of the body's preset (docs/scenes.md, "Presets"). Renders ``N_IMAGES`` at 384 px, seed 0,
 and prints the accuracy (50 % = indistinguishable) and the five largest standardised differences
 (:func:`didymosnet.eval.realism.domain_gap`, the measure of ``benchmarks/realism.py``). Example (session 10):
@@ -48,6 +49,8 @@ def main(argv=None) -> int:
             camp = matched_campaign(body, 384)
             if "weights" in ov:  # the matched phases' weights (one per real frame)
                 camp = tuple(dataclasses.replace(ph, weight=w) for ph, w in zip(camp, ov["weights"], strict=True))
+            if "phase_camera" in ov:  # camera overrides of each real frame's phase (None: the preset's)
+                camp = tuple(dataclasses.replace(ph, camera=c) for ph, c in zip(camp, ov["phase_camera"], strict=True))
         elif "campaign" in ov:
             camp = tuple(Phase(p[0], p[1], tuple(p[2]), tuple(p[3]), *p[4:]) for p in ov["campaign"])
         P.PRESETS[name] = P.Preset(

@@ -106,6 +106,38 @@ def test_pixel_aspect_binning():
         expose(rad, np.random.default_rng(0), pixel_aspect=0.5)
 
 
+def test_deblur_and_stray_light():
+    """A ground product's PSF correction (``deblur``: Wiener) restores the sharpness the PSF took and
+    amplifies the noise; ``stray_light`` lifts the shadows beside a lit area. Off, both leave the image
+    bit for bit."""
+    x = np.zeros((96, 96))
+    x[:, 48:] = 0.06  # a lit half beside a dark one
+    kw = dict(bits=8, read_noise=20.0, psf_sigma=1.2, exposure_jitter=(1.0, 1.0))
+    base, _ = expose(x, np.random.default_rng(0), **kw)
+    same, _ = expose(x, np.random.default_rng(0), deblur=0.0, stray_light=(0.0, 0.0), **kw)
+    assert np.array_equal(base, same)
+    sharp, _ = expose(x, np.random.default_rng(0), deblur=0.003, **kw)
+    edge = lambda a: np.abs(np.diff(a[10:-10, 40:56].astype(float), axis=1)).max(1).mean()  # noqa: E731
+    assert edge(sharp) > 1.3 * edge(base)
+    flat = lambda a: a[10:-10, 56:90].astype(float).std()  # noqa: E731
+    assert flat(sharp) > 1.5 * flat(base)
+    lifted, _ = expose(x, np.random.default_rng(0), stray_light=(0.2, 10.0), **kw)
+    assert lifted[:, 38:46].mean() > base[:, 38:46].mean() + 5
+
+
+def test_phase_camera_overrides_apply_to_that_phase_only():
+    from didymosnet.scenes.render import _view_conf
+    from didymosnet.scenes.viewpoints import View
+
+    camp = (Phase("far", 0.5, (1.0, 3.0), (10.0, 60.0)), Phase("close", 0.5, (0.05, 0.2), (25.0, 60.0), camera={"deblur": 0.01}))
+    conf = RenderConf(campaign=camp)
+    far, close = (View(np.eye(3), np.zeros(3), np.array([0, 0, 1.0]), {"campaign_phase": n}) for n in ("far", "close"))
+    assert _view_conf(conf, far) is conf and _view_conf(conf, close).deblur == 0.01
+    typo = RenderConf(campaign=(Phase("close", 1.0, (0.05, 0.2), (25.0, 60.0), camera={"deblurr": 0.01}),))
+    with pytest.raises(UserError, match="unknown camera setting.*deblurr"):
+        _view_conf(typo, close)
+
+
 def test_campaign_views():
     shape = load_shape("bennu")
     camp = (

@@ -38,3 +38,20 @@ def test_facets_and_texture_change_the_boulders_only_when_set():
     # planes only cut the ellipsoids: blocks are never higher than the domes they are cut from
     # (the relief's other terms are the same), and some are lower
     assert (cut <= h0 + 1e-12).all() and (cut < h0 - 1e-6).mean() > 0.05
+
+
+def test_albedo_grain_adds_fine_albedo_texture_only_when_set():
+    """``albedo_grain`` adds albedo octaves below the coarse three: nearby points (L/400 apart) then differ
+    far more, while the relief and the default surface stay bit for bit."""
+    base = SurfaceDetail.for_body("eros", 30.0, seed=2)
+    grain = SurfaceDetail.for_body("eros", 30.0, seed=2, albedo_grain=0.05)
+    X = np.random.default_rng(4).uniform(-20, 20, (4000, 3))
+    dX = X + base.scale / 400 * np.array([1.0, 0.0, 0.0])
+    h0, _, a0 = base.height(X, albedo=True)
+    h1, _, a1 = grain.height(X, albedo=True)
+    assert np.array_equal(h0, h1)  # albedo only
+    assert np.array_equal(a0, SurfaceDetail.for_body("eros", 30.0, seed=2, albedo_grain=0.0).height(X, albedo=True)[2])
+    step0 = np.abs(base.height(dX, albedo=True)[2] - a0).mean()
+    step1 = np.abs(grain.height(dX, albedo=True)[2] - a1).mean()
+    assert step1 > 5 * step0
+    assert abs(a1.mean() - a0.mean()) < 0.02  # zero-mean octaves: the body's albedo is kept

@@ -137,6 +137,8 @@ def expose(
     valid=None,
     adc_bits: int = 0,
     pixel_aspect: float = 1.0,
+    deblur: float = 0.0,
+    stray_light: tuple = (0.0, 0.0),
 ):
     """Turn an H x W radiance (I/F) image into DN (uint8 or uint16) with noise.
 
@@ -146,7 +148,12 @@ def expose(
     ``bits`` of it (an 8-bit product of a 12/14-bit camera). ``pixel_aspect`` > 1: the detector's pixels
     are that many times taller than wide (NEAR MSI: 27 × 16 µm), so the blurred radiance is area-averaged
     onto round(H / aspect) rows, exposed there, and the DN resampled back to H rows (bicubic), as a
-    square-pixel product of such a camera is. Returns (image, exposure electrons per I/F).
+    square-pixel product of such a camera is. ``deblur`` > 0: the ground product's PSF correction, a
+    Wiener deconvolution of the ``psf_sigma`` Gaussian with that noise-to-signal ratio, applied to the
+    DN (NEAR MSI's ``_gbl`` products: Golish's FFT correction of the post-contamination blur), which
+    sharpens the image and amplifies its noise. ``stray_light`` = (fraction, sigma px): that share of the
+    light is spread by a wide Gaussian (scattered light in contaminated optics; NEAR MSI after its
+    December 1998 thruster event; Icarus 155, 229-243, 2002). Returns (image, exposure electrons per I/F).
     """
     if not pixel_aspect >= 1.0:
         from ..errors import UserError
@@ -155,6 +162,9 @@ def expose(
     rad = np.nan_to_num(radiance.astype(np.float64), nan=0.0)
     if psf_sigma > 0:
         rad = cv2.GaussianBlur(rad, (0, 0), psf_sigma, borderType=cv2.BORDER_REFLECT)
+    if stray_light[0] > 0:
+        f, s = stray_light
+        rad = (1.0 - f) * rad + f * cv2.GaussianBlur(rad, (0, 0), s, borderType=cv2.BORDER_REFLECT)
     ref = rad[valid] if valid is not None and valid.any() else rad.ravel()
     ref = ref[ref > 0]
     level = float(np.percentile(ref, percentile)) if ref.size else 1.0
@@ -172,6 +182,20 @@ def expose(
         dn = np.rint(dn)
     else:
         dn = np.clip(np.rint(electrons / full_well * dmax), 0, dmax)
+    if deblur > 0 and psf_sigma > 0:  # in the detector's grid, where the PSF is psf_sigma / aspect tall
+        dn = np.clip(np.rint(wiener_gaussian(dn, (psf_sigma * dn.shape[0] / H, psf_sigma), deblur)), 0, dmax)
     if dn.shape[0] != H:
         dn = np.clip(np.rint(cv2.resize(dn, (dn.shape[1], H), interpolation=cv2.INTER_CUBIC)), 0, dmax)
     return dn.astype(np.uint8 if bits == 8 else np.uint16), gain
+
+
+def wiener_gaussian(img: np.ndarray, sigma: tuple, nsr: float) -> np.ndarray:
+    """Wiener deconvolution of an H x W image blurred by a Gaussian of ``sigma`` = (rows, columns) px,
+    noise-to-signal power ratio ``nsr`` (flat), with reflected borders; float64 out, same shape."""
+    H, W = img.shape
+    sy, sx = sigma
+    x = np.pad(np.asarray(img, np.float64), ((0, H), (0, W)), mode="symmetric")  # no wrap-around edges
+    fy, fx = np.fft.fftfreq(x.shape[0])[:, None], np.fft.rfftfreq(x.shape[1])[None, :]
+    G = np.exp(-2.0 * np.pi**2 * ((sx * fx) ** 2 + (sy * fy) ** 2))
+    out = np.fft.irfft2(np.fft.rfft2(x) * G / (G**2 + nsr), s=x.shape)
+    return out[:H, :W]

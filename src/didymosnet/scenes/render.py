@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +55,8 @@ class RenderConf:
     exposure_percentile: float = 99.5
     adc_bits: int = 0  # > 0: the camera's ADC quantises to this many bits before the output's `bits`
     pixel_aspect: float = 1.0  # > 1: detector pixels this many times taller than wide, resampled to square
+    stray_light: tuple = (0.0, 0.0)  # (fraction, sigma px) of the light spread wide (photometry.expose)
+    deblur: float = 0.0  # > 0: a ground product's PSF correction (Wiener, this noise-to-signal ratio; photometry.expose)
     aa_footprint: float = 1.0  # the relief's anti-alias footprint in pixels: octaves fade from shading below
     #   ~1.5 and are gone below ~0.5 footprints (smaller: finer relief survives, aliased; 1 = every earlier render)
     campaign: tuple = ()  # viewpoints.Phase tuples (approach / survey / descent); () = gsd_spread, phase range
@@ -180,6 +182,8 @@ class Renderer:
                 target=conf.exposure_target,
                 percentile=conf.exposure_percentile,
                 pixel_aspect=conf.pixel_aspect,
+                deblur=conf.deblur,
+                stray_light=tuple(conf.stray_light),
             )
             info["gain_e_per_IF"] = float(f"{gain:.9g}")  # metadata: no last-bit float noise in scene.json
         return image, depth, mask, info
@@ -396,7 +400,7 @@ def _render(
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
     infos = _resume_state(writer.root, {"meta": meta, "n_images": n_images}, names, resume, True)
     tasks = [
-        (str(writer.root), names[i], cam, v.R, v.t, v.sun, conf, int(seeds[i]), True)
+        (str(writer.root), names[i], cam, v.R, v.t, v.sun, _view_conf(conf, v), int(seeds[i]), True)
         for i, v in enumerate(views)
         if names[i] not in infos
     ]
@@ -413,6 +417,18 @@ def _render(
     root = writer.close(points3D=tracks)
     shutil.rmtree(root / WORK, ignore_errors=True)
     return root
+
+
+def _view_conf(conf: RenderConf, view) -> RenderConf:
+    """``conf`` with the camera overrides of the campaign phase ``view`` belongs to (``Phase.camera``)."""
+    name = view.info.get("campaign_phase")
+    for ph in conf.campaign:
+        if ph.name == name and ph.camera:
+            bad = sorted(set(dict(ph.camera)) - set(RenderConf.__dataclass_fields__))
+            if bad:
+                raise UserError(f"campaign phase {ph.name!r}: unknown camera setting(s) {bad}")
+            return replace(conf, **dict(ph.camera))
+    return conf
 
 
 def _read_mask(path):

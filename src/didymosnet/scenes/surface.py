@@ -320,7 +320,10 @@ def _height(
         alb = balb
         for k in range(al_lam.shape[0]):
             px, py, pz = _rot(al_rot, k, x, y, z, 1.0 / al_lam[k])
-            alb += al_amp[k] * _vnoise(px, py, pz, al_salt[k])[0]
+            # the grain octaves (k >= 3) fade below the pixel footprint as the relief's shading does, so
+            # one survives only at >= ~1.5 px; the coarse three never fade (every earlier render)
+            wk = _fade(0.5 * al_lam[k], foot) if k >= 3 else 1.0
+            alb += al_amp[k] * wk * _vnoise(px, py, pz, al_salt[k])[0]
         alb = max(alb, 0.2)
     return h, gx, gy, gz, alb
 
@@ -349,6 +352,8 @@ class SurfaceDetail:
     noise_amplitude: float = 0.05  # amplitude of the longest octave / scale
     hurst: float = 0.75
     albedo_variation: float = 0.12
+    albedo_grain: float = 0.0  # > 0: amplitude of each albedo octave finer than the three of albedo_variation
+    albedo_grain_octaves: int = 8  # ... wavelengths 0.25·scale, 0.125·scale, ... (halving); faded below ~1.5 px
     boulder_albedo: tuple = (0.7, 1.1)  # per-boulder albedo factor, uniform in this range (when the sigma is 0)
     boulder_albedo_sigma: float = 0.0  # > 0: per-boulder factor log-normal, exp(sigma·N(0, 1)), instead
     bright_fraction: float = 0.0  # share of boulders that are bright clasts
@@ -451,6 +456,15 @@ class SurfaceDetail:
                 np.float64,
             ),
         )
+        if self.albedo_grain > 0 and self.albedo_grain_octaves > 0:
+            # a regolith grain at pixel scale (docs/scenes.md, "Session 21"), drawn from its own stream
+            # after the others, so every render without it stays bit for bit
+            t, kg = self.tables, np.arange(1, self.albedo_grain_octaves + 1)
+            rg = np.random.default_rng([self.seed, 9158])
+            t["al_lam"] = np.concatenate([al_lam, L * 0.5 * 0.5**kg])
+            t["al_amp"] = np.concatenate([al_amp, np.full(len(kg), self.albedo_grain)])
+            t["al_rot"] = np.concatenate([t["al_rot"], Rotation.random(len(kg), random_state=rg).as_matrix()])
+            t["al_salt"] = np.concatenate([t["al_salt"], rg.integers(0, 2**63, size=len(kg), dtype=np.uint64)])
         # bounds of h for the ray march: from h at random points of a plane patch, with margin
         # (an occasional higher peak is cut: its rays miss)
         P = np.random.default_rng([self.seed, 77]).uniform(-50 * L, 50 * L, (20000, 3))

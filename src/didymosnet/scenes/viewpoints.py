@@ -53,10 +53,16 @@ class Phase:
     # normal there, away from the Sun: incidence = phase - emission from that normal; altitude is then
     # the slant range (else: near-nadir views)
     emission_deg: tuple | None = None
+    # RenderConf camera fields for this phase's views only (e.g. {"deblur": 0.003}: a ground product's PSF
+    # correction that one mission phase's frames had), kept as sorted (name, value) pairs so that the
+    # phase stays hashable; None: the preset's camera
+    camera: tuple | None = None
 
     def __post_init__(self):
         from ..errors import UserError
 
+        if isinstance(self.camera, dict):
+            object.__setattr__(self, "camera", tuple(sorted(self.camera.items())))
         e = self.emission_deg
         if e is not None and not (len(e) == 2 and 0.0 <= e[0] <= e[1] < 90.0):
             raise UserError(f"Phase {self.name!r}: emission_deg must be (lo, hi) with 0 <= lo <= hi < 90, got {e}")
