@@ -6,9 +6,13 @@ name alone keeps the host's features in numba) and its own numba cache runs
 the shipped DidymosNet, DidymosNet± and ±′ engines on the same 2,000 patches cut from the bundled
 NEAR MSI frame, 1 thread, and reports ms per descriptor (median of 5) and the SHA-256 of every
 model's descriptors. Equal hashes across targets = the same bits. The bit-exactness tests
-(``tests/test_engine_kernels.py``) run per target with ``--tests``.
+(``tests/test_engine_kernels.py``) run per target with ``--tests``. ``--rounds N`` runs the targets N
+times, interleaved (host, haswell, x86-64, host, ...; each target keeps its numba cache between rounds),
+and reports each model's median over the rounds, so that one slow moment of a noisy machine does not
+land on one target (session 20: a single run timed the host 1.4x slower than forced Haswell, which
+compiles the same kernel on that CPU).
 
-    python benchmarks/engine_targets.py [--tests] [--out benchmarks/results/engine_targets.json]
+    python benchmarks/engine_targets.py [--tests] [--rounds 3] [--out benchmarks/results/engine_targets.json]
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,47 +53,72 @@ print("RESULT " + json.dumps(out))
 """
 
 
-def run_target(target: str, tests: bool) -> dict:
+def run_target(target: str, tests: bool, cache: str) -> dict:
+    """One fresh process on ``target`` with the numba cache folder ``cache`` (kept by the caller)."""
     env = dict(os.environ)
     env.pop("NUMBA_CPU_NAME", None)
     env.pop("NUMBA_CPU_FEATURES", None)
     if target != "host":  # both: with the name alone numba keeps the host's features (AVX-512 here)
         env["NUMBA_CPU_NAME"] = target
         env["NUMBA_CPU_FEATURES"] = ""
-    with tempfile.TemporaryDirectory() as cache:
-        env["NUMBA_CACHE_DIR"] = cache
-        r = subprocess.run(
-            [sys.executable, "-c", CHILD % {"models": MODELS}], env=env, capture_output=True, text=True, timeout=1800
+    env["NUMBA_CACHE_DIR"] = cache
+    r = subprocess.run([sys.executable, "-c", CHILD % {"models": MODELS}], env=env, capture_output=True, text=True, timeout=1800)
+    line = [x for x in r.stdout.splitlines() if x.startswith("RESULT ")]
+    if r.returncode or not line:
+        return {"target": target, "error": (r.stderr or r.stdout)[-800:]}
+    res = json.loads(line[0][7:])
+    res["requested"] = target
+    if tests:
+        t = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(ROOT / "tests/test_engine_kernels.py")],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=3600,
+            cwd=ROOT,
         )
-        line = [x for x in r.stdout.splitlines() if x.startswith("RESULT ")]
-        if r.returncode or not line:
-            return {"target": target, "error": (r.stderr or r.stdout)[-800:]}
-        res = json.loads(line[0][7:])
-        res["requested"] = target
-        if tests:
-            t = subprocess.run(
-                [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(ROOT / "tests/test_engine_kernels.py")],
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=3600,
-                cwd=ROOT,
-            )
-            res["kernel_tests"] = t.stdout.strip().splitlines()[-1] if t.stdout.strip() else t.stderr[-300:]
-            res["kernel_tests_rc"] = t.returncode
+        res["kernel_tests"] = t.stdout.strip().splitlines()[-1] if t.stdout.strip() else t.stderr[-300:]
+        res["kernel_tests_rc"] = t.returncode
     return res
+
+
+def _median_row(rs: list[dict]) -> dict:
+    """The first round's row of one target with each model's ms per descriptor the median over the rounds
+    (``ms_per_desc_rounds``: every round's value); a failed round makes the row that failure."""
+    bad = [r for r in rs if "models" not in r]
+    if bad:
+        return bad[0]
+    row = dict(rs[0], rounds=len(rs))
+    row["models"] = {
+        m: dict(
+            v,
+            ms_per_desc=statistics.median(r["models"][m]["ms_per_desc"] for r in rs),
+            ms_per_desc_rounds=[r["models"][m]["ms_per_desc"] for r in rs],
+        )
+        for m, v in rs[0]["models"].items()
+    }
+    return row
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--targets", nargs="+", default=list(TARGETS))
     ap.add_argument("--tests", action="store_true", help="also run tests/test_engine_kernels.py per target")
+    ap.add_argument("--rounds", type=int, default=1, help="interleaved runs of every target (median reported)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/engine_targets.json")
     a = ap.parse_args()
+    if a.rounds < 1:
+        raise SystemExit("engine_targets: --rounds must be >= 1")
     from didymosnet.machine import machine_description
 
-    rows = [run_target(t, a.tests) for t in a.targets]
-    ok = [r for r in rows if "models" in r]
+    with tempfile.TemporaryDirectory() as tmp:
+        caches = {t: str(Path(tmp) / t) for t in a.targets}
+        runs = {t: [] for t in a.targets}
+        for k in range(a.rounds):
+            for t in a.targets:
+                runs[t].append(run_target(t, a.tests and k == 0, caches[t]))
+    rows = [_median_row(rs) for rs in runs.values()]
+    ok = [r for rs in runs.values() for r in rs if "models" in r]
     same = {m: len({r["models"][m]["sha256"] for r in ok}) == 1 for m in MODELS} if ok else {}
     out = {"machine": machine_description(), "rows": rows, "same_bits_across_targets": same}
     a.out.parent.mkdir(parents=True, exist_ok=True)
