@@ -7,7 +7,8 @@ the shipped DidymosNet, DidymosNet± and ±′ engines on the same 2,000 patches
 NEAR MSI frame, 1 thread, and reports ms per descriptor (median of 5) and the SHA-256 of every
 model's descriptors. Equal hashes across targets = the same bits. The bit-exactness tests
 (``tests/test_engine_kernels.py``) run per target with ``--tests``. ``--rounds N`` runs the targets N
-times, interleaved (host, haswell, x86-64, host, ...; each target keeps its numba cache between rounds),
+times, interleaved, each round starting one target later (host, haswell, x86-64, then haswell, x86-64,
+host, ...; each target keeps its numba cache between rounds),
 and reports each model's median over the rounds, so that one slow moment of a noisy machine does not
 land on one target (session 20: a single run timed the host 1.4x slower than forced Haswell, which
 compiles the same kernel on that CPU).
@@ -86,8 +87,8 @@ def _median_row(rs: list[dict]) -> dict:
     """The first round's row of one target with each model's ms per descriptor the median over the rounds
     (``ms_per_desc_rounds``: every round's value); a failed round makes the row that failure."""
     bad = [r for r in rs if "models" not in r]
-    if bad:
-        return bad[0]
+    if bad:  # the failure, with round 0's kernel tests if they ran
+        return {**{k: v for k, v in rs[0].items() if k.startswith("kernel_tests")}, **bad[0]}
     row = dict(rs[0], rounds=len(rs))
     row["models"] = {
         m: dict(
@@ -111,11 +112,12 @@ def main() -> None:
         raise SystemExit("engine_targets: --rounds must be >= 1")
     from didymosnet.machine import machine_description
 
+    targets = list(dict.fromkeys(a.targets))
     with tempfile.TemporaryDirectory() as tmp:
-        caches = {t: str(Path(tmp) / t) for t in a.targets}
-        runs = {t: [] for t in a.targets}
+        caches = {t: str(Path(tmp) / t) for t in targets}
+        runs = {t: [] for t in targets}
         for k in range(a.rounds):
-            for t in a.targets:
+            for t in targets[k % len(targets) :] + targets[: k % len(targets)]:  # each round starts one later
                 runs[t].append(run_target(t, a.tests and k == 0, caches[t]))
     rows = [_median_row(rs) for rs in runs.values()]
     ok = [r for rs in runs.values() for r in rs if "models" in r]

@@ -123,19 +123,28 @@ def test_deblur_and_stray_light():
     assert flat(sharp) > 1.5 * flat(base)
     lifted, _ = expose(x, np.random.default_rng(0), stray_light=(0.2, 10.0), **kw)
     assert lifted[:, 38:46].mean() > base[:, 38:46].mean() + 5
+    for bad in (dict(stray_light=(0.2, 0.0)), dict(stray_light=(1.5, 10.0)), dict(deblur=-1.0)):
+        with pytest.raises(UserError, match="stray_light|deblur"):
+            expose(x, np.random.default_rng(0), **bad, **kw)
 
 
 def test_phase_camera_overrides_apply_to_that_phase_only():
-    from didymosnet.scenes.render import _view_conf
+    from didymosnet.scenes.render import _view_conf, check_phase_cameras
     from didymosnet.scenes.viewpoints import View
 
     camp = (Phase("far", 0.5, (1.0, 3.0), (10.0, 60.0)), Phase("close", 0.5, (0.05, 0.2), (25.0, 60.0), camera={"deblur": 0.01}))
     conf = RenderConf(campaign=camp)
     far, close = (View(np.eye(3), np.zeros(3), np.array([0, 0, 1.0]), {"campaign_phase": n}) for n in ("far", "close"))
     assert _view_conf(conf, far) is conf and _view_conf(conf, close).deblur == 0.01
-    typo = RenderConf(campaign=(Phase("close", 1.0, (0.05, 0.2), (25.0, 60.0), camera={"deblurr": 0.01}),))
-    with pytest.raises(UserError, match="unknown camera setting.*deblurr"):
-        _view_conf(typo, close)
+    as_dict = RenderConf(campaign=({"name": "close", "weight": 1.0, "altitude": (0.05, 0.2), "phase_deg": (25.0, 60.0)},))
+    assert _view_conf(as_dict, close) is as_dict  # dict phases, as sample_views takes them
+    # camera and exposure only, checked before any view renders; pairs from scene.json stay hashable
+    for bad in ({"deblurr": 0.01}, {"bits": 16}, {"size": 64}):
+        typo = RenderConf(campaign=(Phase("close", 1.0, (0.05, 0.2), (25.0, 60.0), camera=bad),))
+        with pytest.raises(UserError, match="cannot be set per phase"):
+            check_phase_cameras(typo)
+    ph = Phase("c", 1.0, (0.05, 0.2), (25.0, 60.0), camera={"stray_light": [0.15, 20]})
+    assert hash(ph) == hash(Phase("c", 1.0, (0.05, 0.2), (25.0, 60.0), camera=[["stray_light", [0.15, 20]]]))
 
 
 def test_campaign_views():

@@ -150,15 +150,20 @@ def expose(
     onto round(H / aspect) rows, exposed there, and the DN resampled back to H rows (bicubic), as a
     square-pixel product of such a camera is. ``deblur`` > 0: the ground product's PSF correction, a
     Wiener deconvolution of the ``psf_sigma`` Gaussian with that noise-to-signal ratio, applied to the
-    DN (NEAR MSI's ``_gbl`` products: Golish's FFT correction of the post-contamination blur), which
-    sharpens the image and amplifies its noise. ``stray_light`` = (fraction, sigma px): that share of the
-    light is spread by a wide Gaussian (scattered light in contaminated optics; NEAR MSI after its
-    December 1998 thruster event; Icarus 155, 229-243, 2002). Returns (image, exposure electrons per I/F).
+    noisy signal before quantisation, in the detector's grid (NEAR MSI's ``_gbl`` products: Golish's FFT
+    correction of the post-contamination blur, in float), which sharpens the image and amplifies its
+    noise. ``stray_light`` = (fraction, sigma px): that share of the light is spread by a wide Gaussian
+    (scattered light in contaminated optics; NEAR MSI after its December 1998 thruster event; Icarus
+    155, 229-243, 2002). Returns (image, exposure electrons per I/F).
     """
-    if not pixel_aspect >= 1.0:
-        from ..errors import UserError
+    from ..errors import UserError
 
+    if not pixel_aspect >= 1.0:
         raise UserError(f"pixel_aspect must be >= 1 (pixel height / width), got {pixel_aspect}")
+    if not (0.0 <= stray_light[0] < 1.0 and (stray_light[0] == 0.0 or stray_light[1] > 0.0)):
+        raise UserError(f"stray_light must be (fraction in [0, 1), sigma > 0 px), got {tuple(stray_light)}")
+    if not deblur >= 0.0:
+        raise UserError(f"deblur (a noise-to-signal ratio) must be >= 0, got {deblur}")
     rad = np.nan_to_num(radiance.astype(np.float64), nan=0.0)
     if psf_sigma > 0:
         rad = cv2.GaussianBlur(rad, (0, 0), psf_sigma, borderType=cv2.BORDER_REFLECT)
@@ -174,6 +179,9 @@ def expose(
         rad = cv2.resize(rad, (rad.shape[1], max(1, round(H / pixel_aspect))), interpolation=cv2.INTER_AREA)
     electrons = rng.poisson(np.clip(rad * gain, 0, 10 * full_well)).astype(np.float64)
     electrons += rng.normal(0.0, read_noise, electrons.shape)
+    if deblur > 0 and psf_sigma > 0:  # on the signal before quantisation (the products are float), in the
+        # detector's grid, where the PSF is psf_sigma / aspect tall
+        electrons = wiener_gaussian(electrons, (psf_sigma * electrons.shape[0] / H, psf_sigma), deblur)
     dmax = 2**bits - 1
     if adc_bits > 0:
         amax = 2**adc_bits - 1
@@ -182,8 +190,6 @@ def expose(
         dn = np.rint(dn)
     else:
         dn = np.clip(np.rint(electrons / full_well * dmax), 0, dmax)
-    if deblur > 0 and psf_sigma > 0:  # in the detector's grid, where the PSF is psf_sigma / aspect tall
-        dn = np.clip(np.rint(wiener_gaussian(dn, (psf_sigma * dn.shape[0] / H, psf_sigma), deblur)), 0, dmax)
     if dn.shape[0] != H:
         dn = np.clip(np.rint(cv2.resize(dn, (dn.shape[1], H), interpolation=cv2.INTER_CUBIC)), 0, dmax)
     return dn.astype(np.uint8 if bits == 8 else np.uint16), gain

@@ -399,6 +399,7 @@ def _render(
     names = [f"{i:06d}.png" for i in range(n_images)]
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
     infos = _resume_state(writer.root, {"meta": meta, "n_images": n_images}, names, resume, True)
+    check_phase_cameras(conf)
     tasks = [
         (str(writer.root), names[i], cam, v.R, v.t, v.sun, _view_conf(conf, v), int(seeds[i]), True)
         for i, v in enumerate(views)
@@ -419,14 +420,45 @@ def _render(
     return root
 
 
+#: RenderConf fields a campaign phase may override for its own views (``Phase.camera``): the camera and
+#: exposure, not the geometry (size, field of view) or the surface, which every view shares
+PHASE_CAMERA_FIELDS = frozenset(
+    {
+        "read_noise",
+        "full_well",
+        "psf_sigma",
+        "exposure_target",
+        "exposure_percentile",
+        "adc_bits",
+        "pixel_aspect",
+        "deblur",
+        "stray_light",
+    }
+)
+
+
+def _phases(conf: RenderConf) -> list:
+    from .viewpoints import Phase
+
+    return [p if isinstance(p, Phase) else Phase(**p) for p in conf.campaign]
+
+
+def check_phase_cameras(conf: RenderConf) -> None:
+    """UserError if a campaign phase overrides anything but :data:`PHASE_CAMERA_FIELDS`."""
+    for ph in _phases(conf):
+        bad = sorted(set(dict(ph.camera or ())) - PHASE_CAMERA_FIELDS)
+        if bad:
+            raise UserError(
+                f"campaign phase {ph.name!r}: camera setting(s) {bad} cannot be set per phase; "
+                f"allowed: {sorted(PHASE_CAMERA_FIELDS)}"
+            )
+
+
 def _view_conf(conf: RenderConf, view) -> RenderConf:
     """``conf`` with the camera overrides of the campaign phase ``view`` belongs to (``Phase.camera``)."""
     name = view.info.get("campaign_phase")
-    for ph in conf.campaign:
+    for ph in _phases(conf):
         if ph.name == name and ph.camera:
-            bad = sorted(set(dict(ph.camera)) - set(RenderConf.__dataclass_fields__))
-            if bad:
-                raise UserError(f"campaign phase {ph.name!r}: unknown camera setting(s) {bad}")
             return replace(conf, **dict(ph.camera))
     return conf
 

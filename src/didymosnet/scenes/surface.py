@@ -320,8 +320,8 @@ def _height(
         alb = balb
         for k in range(al_lam.shape[0]):
             px, py, pz = _rot(al_rot, k, x, y, z, 1.0 / al_lam[k])
-            # the grain octaves (k >= 3) fade below the pixel footprint as the relief's shading does, so
-            # one survives only at >= ~1.5 px; the coarse three never fade (every earlier render)
+            # the grain octaves (k >= 3) fade out below a wavelength of ~3 pixel footprints (gone at 1); the
+            # coarse three never fade (every earlier render)
             wk = _fade(0.5 * al_lam[k], foot) if k >= 3 else 1.0
             alb += al_amp[k] * wk * _vnoise(px, py, pz, al_salt[k])[0]
         alb = max(alb, 0.2)
@@ -353,7 +353,7 @@ class SurfaceDetail:
     hurst: float = 0.75
     albedo_variation: float = 0.12
     albedo_grain: float = 0.0  # > 0: amplitude of each albedo octave finer than the three of albedo_variation
-    albedo_grain_octaves: int = 8  # ... wavelengths 0.25·scale, 0.125·scale, ... (halving); faded below ~1.5 px
+    albedo_grain_octaves: int = 8  # ... wavelengths 0.25·scale, 0.125·scale, ... (halving); faded below ~3 px
     boulder_albedo: tuple = (0.7, 1.1)  # per-boulder albedo factor, uniform in this range (when the sigma is 0)
     boulder_albedo_sigma: float = 0.0  # > 0: per-boulder factor log-normal, exp(sigma·N(0, 1)), instead
     bright_fraction: float = 0.0  # share of boulders that are bright clasts

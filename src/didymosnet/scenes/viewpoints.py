@@ -61,8 +61,10 @@ class Phase:
     def __post_init__(self):
         from ..errors import UserError
 
-        if isinstance(self.camera, dict):
-            object.__setattr__(self, "camera", tuple(sorted(self.camera.items())))
+        if self.camera is not None:  # a mapping or (name, value) pairs (scene.json) -> sorted hashable pairs
+            items = self.camera.items() if hasattr(self.camera, "items") else self.camera
+            pairs = tuple(sorted((str(k), tuple(v) if isinstance(v, list) else v) for k, v in items))
+            object.__setattr__(self, "camera", pairs or None)
         e = self.emission_deg
         if e is not None and not (len(e) == 2 and 0.0 <= e[0] <= e[1] < 90.0):
             raise UserError(f"Phase {self.name!r}: emission_deg must be (lo, hi) with 0 <= lo <= hi < 90, got {e}")
