@@ -75,7 +75,9 @@ def main() -> None:
         md.append(f"| {ws} | {m} | {cells} | {row['mean']:.2f} | {goal} | {sim_goal} |")
     md.append("")
     md.append("SimHash: 256-bit sign of a random Gaussian projection of the float DidymosNet of the same weights set")
-    md.append("(Bennu-only: `didymosnet.pt`; universal: `didymosnet_universal_v5`); the goal column uses the Bennu-only one.")
+    src = {k: w.get("simhash", w.get("didymosnet", "?")) for k, w in (("shipped", wa), ("universal", wb))}
+    md.append(f"(the float files, name and SHA-256 prefix: Bennu-only {src['shipped']}; universal {src['universal']});")
+    md.append("the goal column uses the Bennu-only one.")
     write_results(a.out, res, md)
 
 

@@ -14,8 +14,9 @@ from didymosnet.models.zoo import WEIGHTS_DIR, pretrained_path
 from didymosnet.patches.storage import PatchDataset
 
 SHIPPED = ["hynet", "didymosnet", "didymosnet_pm", "didymosnet_pmp"]
-UNIVERSAL = "didymosnet_universal_v5"  # DidymosNet on every body + real frames (issue #16): the user tools' default
-UNIVERSAL_V4 = "didymosnet_universal"  # its start (session 15), kept for the configs that distil from it
+UNIVERSAL = "didymosnet_universal_v6"  # DidymosNet on every body + real frames (issue #16): the user tools' default
+UNIVERSAL_V5 = "didymosnet_universal_v5"  # its start (session 17), the binary nets' teacher
+UNIVERSAL_V4 = "didymosnet_universal"  # v5's start (session 15), kept for the configs that distil from it
 UNIVERSAL_PM = "didymosnet_pm_universal"  # DidymosNet± on the same mix (session 16): shipped, not the default
 UNIVERSAL_PM_V2 = "didymosnet_pm_universal_v2"  # its continuation with the v5 teacher (session 19): the same
 UNIVERSAL_PMP = "didymosnet_pmp_universal"  # DidymosNet±′ staged from UNIVERSAL_PM_V2 (session 20): the tools' ±′
@@ -93,7 +94,7 @@ def eros_fpr95():
     out = {}
     for name in ["sift", *SHIPPED]:
         out[name] = evaluate_dataset(ds, load_patch_model(name), n_pairs=5000, seed=0)["fpr95"]
-    for u in (UNIVERSAL, UNIVERSAL_V4):
+    for u in (UNIVERSAL, UNIVERSAL_V5, UNIVERSAL_V4):
         m = load_patch_model("didymosnet", weights=f"pretrained:{u}")
         out[u] = evaluate_dataset(ds, m, n_pairs=5000, seed=0)["fpr95"]
     for u in (UNIVERSAL_PM, UNIVERSAL_PM_V2):
@@ -113,7 +114,7 @@ def test_held_out_fpr95(eros_fpr95, tmp_path):
     f = eros_fpr95
     assert f["didymosnet"] < 0.8 * f["sift"], f
     # the universal net saw other Eros renders (SEED=1 scenes, not these) and beats the Bennu-only one
-    assert f[UNIVERSAL] < f["didymosnet"] and f[UNIVERSAL_V4] < f["didymosnet"], f
+    assert all(f[u] < f["didymosnet"] for u in (UNIVERSAL, UNIVERSAL_V5, UNIVERSAL_V4)), f
     assert f[UNIVERSAL_PM] < f["didymosnet_pm"] and f[UNIVERSAL_PM_V2] < f["didymosnet_pm"], f  # likewise the universal ±
     assert f[UNIVERSAL_PMP] < f["didymosnet_pmp"], f  # and the universal ±′
     assert f["hynet"] <= f["sift"], f

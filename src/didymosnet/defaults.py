@@ -15,12 +15,14 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"  # the shipped <model>
 #: Shipped file (a ``WEIGHTS_DIR`` stem) that the user tools (extract, match-images, track, demo,
 #: ``load_describer`` and ``make_extractor``) load for a zoo model when no weights are given: the
 #: universal DidymosNet (every body + real frames; issue #16, docs/evaluation.md "Session 16"; since
-#: session 17 its continuation v5, ``didymosnet_universal_v5``) and, since session 20, the universal
+#: session 17 its continuation v5, since session 21 v6, ``didymosnet_universal_v6``: v5 with three times the
+#: real homographic share, chosen on validation and the TAG training frames, docs/evaluation.md "Session 21")
+#: and, since session 20, the universal
 #: DidymosNet±′ (``didymosnet_pmp_universal``: better than the Bennu-only ±′ on 8 of 8 held-out files, on the
 #: real TAG frames and in 6 of 8 rendered-stereo cells; docs/evaluation.md "Session 20").
 #: Models not named here load ``<model>.pt``. The paper-protocol evaluations (``eval patches``
 #: = Table 1, ``eval stereo`` = Table 2) load ``<model>.pt``, the Bennu-only files.
-TOOL_WEIGHTS = {"didymosnet": "didymosnet_universal_v5", "didymosnet_pmp": "didymosnet_pmp_universal"}
+TOOL_WEIGHTS = {"didymosnet": "didymosnet_universal_v6", "didymosnet_pmp": "didymosnet_pmp_universal"}
 
 
 def tool_weights(model: str) -> Path:

@@ -7,7 +7,7 @@ RANSAC (5 px). The table averages over images (keypoints, ms) and frame pairs (p
 inliers). The frames have no ground-truth poses, so match lines are coloured by RANSAC
 inlier status, not by correctness. The tracking figure shows the feature with the most
 inliers per pair (named in its title). DidymosNet rows need the shipped weights of the user tools
-(:func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal_v5.pt`` and ``didymosnet_pm.pt`` in the
+(:func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal_v6.pt`` and ``didymosnet_pm.pt`` in the
 installed package) or ``weights=``; without them the row is skipped
 with a message (``random_weights=True`` runs untrained nets, labelled as such, to test the
 pipeline only).

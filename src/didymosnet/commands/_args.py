@@ -81,7 +81,7 @@ def default_of(obj, name: str):
 
 WEIGHTS_HELP = (
     "weights for dog+MODEL / fast+MODEL: a file or pretrained:NAME (default: the shipped file of the user tools, "
-    "pretrained:didymosnet_universal_v5 for didymosnet, pretrained:didymosnet_pmp_universal for didymosnet_pmp, else "
+    "pretrained:didymosnet_universal_v6 for didymosnet, pretrained:didymosnet_pmp_universal for didymosnet_pmp, else "
     "MODEL.pt; pretrained:didymosnet = the Bennu-only net)"
 )
 MASK_HELP = (

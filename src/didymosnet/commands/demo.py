@@ -27,7 +27,7 @@ from ._args import positive_int
 def add_arguments(p):
     p.add_argument("--out", type=Path, default=Path("didymosnet-demo"), help="output folder (default ./didymosnet-demo)")
     p.add_argument(
-        "--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: pretrained:didymosnet_universal_v5)"
+        "--weights", type=Path, help="DidymosNet weights for dog+didymosnet (default: pretrained:didymosnet_universal_v6)"
     )
     p.add_argument("--n-features", type=positive_int, default=DEMO_N_FEATURES, help="keypoints per image (default %(default)s)")
     p.add_argument("--fast", action="store_true", help="3 frames, 500 keypoints (CI smoke test)")

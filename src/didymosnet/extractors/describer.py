@@ -122,7 +122,7 @@ def load_describer(
     batch: int = 2048,
 ) -> Describer:
     """The descriptor of zoo ``model`` with ``weights`` (a file or ``pretrained:NAME``; None: the shipped
-    file of the user tools, :func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal_v5.pt`` for
+    file of the user tools, :func:`didymosnet.defaults.tool_weights`: ``didymosnet_universal_v6.pt`` for
     ``didymosnet``, ``didymosnet_pmp_universal.pt`` for ``didymosnet_pmp``, else ``<model>.pt``).
 
     ``backend``: "engine" or "torch"; None picks the engine for nets with binary layers.
