@@ -32,4 +32,9 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from didymosnet.errors import UserError
+
+    try:
+        sys.exit(main())
+    except UserError as e:  # a bad config or data path: one line, not a traceback
+        raise SystemExit(f"init_validation.py: {e}") from None

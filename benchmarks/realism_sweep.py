@@ -72,4 +72,9 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from didymosnet.errors import UserError
+
+    try:
+        sys.exit(main())
+    except UserError as e:  # a bad variant: one line, not a traceback
+        raise SystemExit(f"realism_sweep.py: {e}") from None
