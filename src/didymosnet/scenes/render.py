@@ -400,8 +400,9 @@ def _render(
     seeds = np.random.SeedSequence([seed, 2]).generate_state(n_images, np.uint64)
     infos = _resume_state(writer.root, {"meta": meta, "n_images": n_images}, names, resume, True)
     check_phase_cameras(conf)
+    confs = _phase_confs(conf)
     tasks = [
-        (str(writer.root), names[i], cam, v.R, v.t, v.sun, _view_conf(conf, v), int(seeds[i]), True)
+        (str(writer.root), names[i], cam, v.R, v.t, v.sun, confs.get(v.info.get("campaign_phase"), conf), int(seeds[i]), True)
         for i, v in enumerate(views)
         if names[i] not in infos
     ]
@@ -454,13 +455,15 @@ def check_phase_cameras(conf: RenderConf) -> None:
             )
 
 
+def _phase_confs(conf: RenderConf) -> dict:
+    """Campaign phase name → ``conf`` with that phase's camera overrides (``Phase.camera``), for the phases
+    that have any; built once per scene."""
+    return {ph.name: replace(conf, **dict(ph.camera)) for ph in _phases(conf) if ph.camera}
+
+
 def _view_conf(conf: RenderConf, view) -> RenderConf:
-    """``conf`` with the camera overrides of the campaign phase ``view`` belongs to (``Phase.camera``)."""
-    name = view.info.get("campaign_phase")
-    for ph in _phases(conf):
-        if ph.name == name and ph.camera:
-            return replace(conf, **dict(ph.camera))
-    return conf
+    """``conf`` with the camera overrides of the campaign phase ``view`` belongs to."""
+    return _phase_confs(conf).get(view.info.get("campaign_phase"), conf)
 
 
 def _read_mask(path):
