@@ -138,3 +138,52 @@ def test_render_resume_skips_finished_images_and_matches(tmp_path, monkeypatch):
     assert sorted(calls) == ["000003.png", "000004.png", "000005.png"]
     a, b = _files(tmp_path / "full"), _files(tmp_path / "cut")
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)
+
+
+def test_render_resume_of_a_render_by_an_older_version(tmp_path, monkeypatch):
+    """A render interrupted under a version without some of today's options (its run record lacks them)
+    resumes when today's values are those options' defaults, and is refused when one is not."""
+    import json
+
+    from didymosnet.scenes import render as R
+
+    conf = RenderConf(size=64)
+    orig = R._render_task
+    calls = []
+
+    def dies_after_two(*task):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(task[1])
+        return orig(*task)
+
+    monkeypatch.setattr(R, "_render_task", dies_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        render_scene("bennu", tmp_path / "cut", 4, seed=9, conf=conf, workers=1, progress=False)
+    rec = tmp_path / "cut" / R.WORK / "run.json"
+    sig = json.loads(rec.read_text())
+    for k in ("stray_light", "deblur"):  # options added in session 21
+        del sig["meta"]["renderer"][k]
+    rec.write_text(json.dumps(sig))
+    calls.clear()
+    monkeypatch.setattr(R, "_render_task", lambda *t: (calls.append(t[1]), orig(*t))[1])
+    with pytest.raises(UserError, match="other options"):  # today's value is not the default the old run had
+        render_scene(
+            "bennu", tmp_path / "cut", 4, seed=9, conf=RenderConf(size=64, deblur=0.01), workers=1, progress=False, resume=True
+        )
+    render_scene("bennu", tmp_path / "cut", 4, seed=9, conf=conf, workers=1, progress=False, resume=True)
+    assert sorted(calls) == ["000002.png", "000003.png"]
+    assert (tmp_path / "cut" / "cameras.bin").exists() or (tmp_path / "cut" / "cameras.txt").exists()
+
+
+def test_same_run_signature_rules():
+    from didymosnet.scenes.render import _same_run
+
+    d = {"deblur": [0.0], "camera": [None]}
+    assert _same_run({"a": 1}, {"a": 1, "deblur": 0.0}, d)  # an option added since, at its default
+    assert not _same_run({"a": 1}, {"a": 1, "deblur": 0.1}, d)  # ... at another value
+    assert not _same_run({"a": 1}, {"a": 1, "grain": 0.0}, d)  # an unknown option
+    assert not _same_run({"a": 1, "gone": 2}, {"a": 1}, d)  # an option removed since
+    assert _same_run({"p": [{"w": 1}]}, {"p": [{"w": 1, "camera": None}]}, d)  # inside a list of phases
+    assert not _same_run({"p": [{"w": 1}]}, {"p": [{"w": 2, "camera": None}]}, d)
+    assert not _same_run({"p": [1, 2]}, {"p": [1]}, d)

@@ -216,6 +216,36 @@ def _render_task(root, name, cam, R, t, sun, conf, seed, with_image):
     return name, info
 
 
+def _option_defaults() -> dict:
+    """{field name: its default, as JSON} of the dataclasses whose fields a render signature holds
+    (RenderConf, SurfaceDetail, Phase): the values that a version before the field existed rendered with."""
+    import json
+    from dataclasses import MISSING, fields
+
+    from .viewpoints import Phase
+
+    out: dict = {}
+    for cls in (RenderConf, SurfaceDetail, Phase):
+        for f in fields(cls):
+            if f.default is not MISSING:
+                out.setdefault(f.name, []).append(json.loads(json.dumps(f.default, default=str)))
+    return out
+
+
+def _same_run(stored, current, defaults: dict | None = None) -> bool:
+    """Whether an interrupted render's signature ``stored`` (JSON) is that of ``current``. An option
+    that ``stored`` lacks (written by a version before the option existed) matches when ``current``
+    holds its default, so a newer version resumes an older render whose settings it reproduces."""
+    defaults = _option_defaults() if defaults is None else defaults
+    if isinstance(stored, dict) and isinstance(current, dict):
+        if set(stored) - set(current):
+            return False
+        return all(_same_run(stored[k], v, defaults) if k in stored else v in defaults.get(k, []) for k, v in current.items())
+    if isinstance(stored, list) and isinstance(current, list):
+        return len(stored) == len(current) and all(_same_run(a, b, defaults) for a, b in zip(stored, current))
+    return stored == current
+
+
 def _resume_state(root: Path, signature: dict, names, resume: bool, with_image: bool) -> dict:
     """{name: info} of the images an interrupted run of the same render finished (``resume``), else {};
     (re)starts the work folder with the run's ``signature`` (its options)."""
@@ -226,7 +256,7 @@ def _resume_state(root: Path, signature: dict, names, resume: bool, with_image: 
     sig_file = work / "run.json"
     done = {}
     if resume and sig_file.is_file():
-        if json.loads(sig_file.read_text()) != json.loads(json.dumps(signature, sort_keys=True, default=str)):
+        if not _same_run(json.loads(sig_file.read_text()), json.loads(json.dumps(signature, sort_keys=True, default=str))):
             raise UserError(
                 f"{root}: the interrupted render was started with other options; rerun it with the same ones, or without --resume"
             )
