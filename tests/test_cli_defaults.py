@@ -72,3 +72,19 @@ def test_render_patches_match_and_demo_defaults():
         _args("extract", "x.png", "--out", "f.h5").max_side == inspect.signature(extract_features).parameters["max_side"].default
     )
     assert _args("demo").n_features == inspect.signature(run_demo).parameters["n_features"].default
+
+
+def test_extract_help_names_every_feature_and_detector():
+    """`extract --help` lists the features by hand (building the parser imports no numpy): every preset
+    and every DETECTOR+MODEL detector must be in it."""
+    import argparse
+    import re
+
+    from didymosnet.extractors import PRESETS
+    from didymosnet.extractors.patchnet import DETECTORS
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices["extract"]
+    text = next(a.help for a in sub._actions if "--features" in a.option_strings)
+    names = set(re.findall(r"[a-z0-9_]+(?:\+[A-Za-z0-9_]+)?", text))
+    assert set(PRESETS) <= names, set(PRESETS) - names
+    assert {f"{d}+MODEL" for d in DETECTORS} <= names, {f"{d}+MODEL" for d in DETECTORS} - names

@@ -32,8 +32,9 @@ def add_arguments(p):
         "--features",
         default="dog+didymosnet",
         help="feature name (default dog+didymosnet); "
-        "sift, orb, xfeat, dog+hynet, dog+didymosnet, dogf+didymosnet, dog0+didymosnet, fast+didymosnet_pm, "
-        "fast+didymosnet_pmp, superpoint, or any dog+MODEL / dogf+MODEL / dog0+MODEL / fast+MODEL / fasto+MODEL",
+        "sift, orb, xfeat, dog+hynet, dog+didymosnet, dogf+didymosnet, dog0+didymosnet, dog+sift, fast+didymosnet_pm, "
+        "fast+didymosnet_pmp, fasto+didymosnet_pm, superpoint, or any dog+MODEL / dogf+MODEL / dog0+MODEL / doga+MODEL / "
+        "fast+MODEL / fasto+MODEL",
     )
     p.add_argument("--n-features", type=positive_int, default=N_FEATURES, help="max keypoints per image (default %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="features .h5 file")

@@ -39,7 +39,7 @@ def add_arguments(p):
     for k in ("fx", "fy", "cx", "cy"):
         p.add_argument(f"--{k}", type=float, help="pinhole intrinsics in pixels (fy defaults to fx)")
     p.add_argument("--overwrite", action="store_true", help="rematch pairs already in the file")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
 
 
 def run(args) -> int:

@@ -10,7 +10,7 @@ DESCRIPTION = """\
 Extract features in both images, match them (mutual NN, optional ratio test) and verify with a
 fundamental-matrix RANSAC (threshold --ransac-px, default 5 px). Prints the counts; --plot draws the
 images side by side with inliers green and outliers red; --json writes n_keypoints0, n_keypoints1,
-n_putative, n_inliers (plus feature, version, ms_per_image)."""
+n_putative, n_inliers, inlier_ratio (plus feature, ms_per_image)."""
 EPILOG = """\
 example:
   d=$(didymosnet data tag)
@@ -33,8 +33,8 @@ def add_arguments(p):
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")
     p.add_argument("--mask", help=MASK_HELP)
-    p.add_argument("--plot", type=Path, metavar="PNG")
-    p.add_argument("--json", type=Path, metavar="OUT")
+    p.add_argument("--plot", type=Path, metavar="PNG", help="draw both images side by side: inliers green, outliers red")
+    p.add_argument("--json", type=Path, metavar="OUT", help="write the counts as JSON")
 
 
 def run(args) -> int:

@@ -38,7 +38,7 @@ def add_arguments(p):
     p.add_argument("--mask", help=MASK_HELP)
     p.add_argument("--ratio", type=ratio, help="Lowe ratio threshold in (0, 1] (default: none)")
     p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold, px (default %(default)s)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars (the statistics are still printed)")
 
 
 def run(args) -> int:

@@ -3,8 +3,8 @@
 NAME = "train"
 HELP = "train a descriptor model from a YAML config (checkpoints, metrics, resume)"
 EPILOG = """example:
-  didymosnet train configs/didymosnet_bennu.yaml --run-dir runs/didymosnet_bennu
-  didymosnet train configs/didymosnet_bennu.yaml --run-dir runs/didymosnet_bennu --resume
+  didymosnet train configs/didymosnet_bennu_quick.yaml --run-dir runs/didymosnet_bennu_quick
+  didymosnet train configs/didymosnet_bennu_quick.yaml --run-dir runs/didymosnet_bennu_quick --resume
 
 The config names the model, the data and every hyper-parameter; unset keys take
 the paper's defaults (Adam, lr 0.01, 512 pairs per batch, 200 epochs).
