@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         rc = args._run(args)
-    except (UserError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
+    except (UserError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
         msg = str(e) if isinstance(e, UserError) else f"{e.strerror or e}: {e.filename}"
         print(f"didymosnet {args._name}: error: {msg}", file=sys.stderr)
         return 2

@@ -72,7 +72,9 @@ def sample_eval_pairs(
     sizes = np.diff(np.r_[starts, len(t)])
     multi = np.flatnonzero(sizes >= 2)
     if len(multi) == 0:
-        raise ValueError("no track has two patches: cannot form positive pairs")
+        from .errors import UserError  # a ValueError: one line at the CLI
+
+        raise UserError("no track has two patches: cannot form positive pairs (too few patches for validation or evaluation)")
     pi, pj = [], []
     for _ in range(8):  # redraw those rejected by the perspective limit
         need = n_pairs - sum(len(x) for x in pi)

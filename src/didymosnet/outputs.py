@@ -47,19 +47,52 @@ def check_output(path, overwrite: bool, folder: bool = False, flag: str = "--ove
     """Check that ``path`` may be written; returns whether it exists.
 
     UserError if it exists and ``overwrite`` is false, if it is a folder where a file is
-    expected (``folder=False``) or a file where a folder is, or if its parent is a file.
+    expected (``folder=False``) or a file where a folder is, if its parent is a file, or if
+    its folder accepts no new file (:func:`check_writable`).
     """
     path = Path(path)
-    check_parent(path)
+    check_writable(path, folder)
     if path.exists() or path.is_symlink():
-        if folder and not path.is_dir():
-            raise UserError(f"{path} is a file; give a folder name")
-        if not folder and path.is_dir():
-            raise UserError(f"{path} is a folder; give a file name")
         if not overwrite:
             raise UserError(f"{path} exists; pass {flag} to replace it")
         return True
     return False
+
+
+def check_writable(path, folder: bool = False) -> None:
+    """Before the work: ``path``'s folder exists (created if need be) and accepts a new file, and
+    ``path`` is not a folder where a file is expected (or the reverse). One UserError line otherwise,
+    so that a bad output path fails before a long computation, not after it."""
+    import tempfile
+
+    path = Path(path)
+    check_parent(path)
+    if path.exists():
+        if folder and not path.is_dir():
+            raise UserError(f"{path} is a file; give a folder name")
+        if not folder and path.is_dir():
+            raise UserError(f"{path} is a folder; give a file name")
+    where = path if folder and path.is_dir() else path.parent
+    try:
+        with tempfile.NamedTemporaryFile(dir=where, prefix=".didymosnet-probe-"):
+            pass
+    except OSError as e:
+        raise UserError(f"cannot write {path}: {e.strerror or e}") from None
+
+
+def check_not_input(
+    outputs, inputs, suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif")
+) -> None:
+    """UserError when an output path (None: not given) is one of the command's inputs, or an
+    existing image (``suffixes``) directly inside an input folder: the run would replace what it reads."""
+    ins = [Path(i).resolve() for i in inputs if i is not None]
+    for o in outputs:
+        if o is None:
+            continue
+        r = Path(o).resolve()
+        for i in ins:
+            if r == i or (i.is_dir() and r.parent == i and r.is_file() and r.suffix.lower() in suffixes):
+                raise UserError(f"the output {o} is also an input; give another output name")
 
 
 def _fsync(path: Path) -> None:

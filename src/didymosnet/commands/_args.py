@@ -48,6 +48,11 @@ def ratio(s: str) -> float:
     return _num(float, 0.0, 1.0, lo_open=True)(s)
 
 
+def unit_interval(s: str) -> float:
+    """A fraction in [0, 1] (overlaps, shares)."""
+    return _num(float, 0.0, 1.0)(s)
+
+
 def angle_deg(s: str) -> float:
     """An angle in degrees in (0, 180]."""
     return _num(float, 0.0, 180.0, lo_open=True)(s)

@@ -23,7 +23,6 @@ def add_arguments(p):
 def run(args) -> int:
     import json
     import sys
-    from pathlib import Path
 
     from ..eval.runtime import NS, ROWS, format_markdown, ratios, run_benchmark
     from ..errors import UserError
@@ -38,6 +37,11 @@ def run(args) -> int:
         raise UserError(f"unknown row(s) {bad}; valid: {', '.join(names)}")
     if args.ns and min(args.ns) < 1:
         raise UserError("--ns must be positive")
+    if args.json:  # before the benchmark, not after it
+        from ..outputs import check_not_input, check_writable
+
+        check_not_input((args.json,), (args.image,))
+        check_writable(args.json)
     res = run_benchmark(
         threads=args.threads,
         repeats=args.repeats,
@@ -59,6 +63,7 @@ def run(args) -> int:
     print(format_markdown(res))
     print("\n" + "\n".join(f"{k}: {v}" for k, v in res["ratios"].items()))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(res, indent=2))
+        from ..outputs import write_text
+
+        write_text(args.json, json.dumps(res, indent=2))
     return 0

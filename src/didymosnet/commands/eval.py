@@ -13,7 +13,7 @@ EPILOG = """examples:
 import argparse
 
 from ..eval.conf import StereoConf
-from ._args import angle_deg, default_of, nonneg_int, positive_int
+from ._args import angle_deg, default_of, nonneg_int, positive_int, unit_interval
 
 
 def _csv(s):
@@ -40,7 +40,7 @@ def add_arguments(p):
     pp.add_argument(
         "--n-pairs", type=positive_int, default=50_000, help="matching and as many non-matching pairs (default 50000)"
     )
-    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--seed", type=nonneg_int, default=0)
     pp.add_argument(
         "--max-perspective",
         type=angle_deg,
@@ -86,7 +86,7 @@ def add_arguments(p):
     )
     sp.add_argument(
         "--min-overlap",
-        type=float,
+        type=unit_interval,
         default=default_of(StereoConf, "min_overlap"),
         help="covisible fraction (default %(default)s)",
     )
@@ -96,7 +96,7 @@ def add_arguments(p):
         default=default_of(StereoConf, "ransac_iters"),
         help="RANSAC iteration cap (default %(default)s, OpenCV's)",
     )
-    sp.add_argument("--seed", type=int, default=default_of(StereoConf, "seed"))
+    sp.add_argument("--seed", type=nonneg_int, default=default_of(StereoConf, "seed"))
     sp.add_argument("--cache", metavar="DIR", help="feature cache root (default: next to --json)")
 
 
@@ -105,12 +105,21 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..errors import UserError
+    from ..outputs import check_not_input, check_writable
+
+    def check_outputs(inputs, table):  # before the work: a bad output path fails now, not after the run
+        outs = (args.json, table, getattr(args, "plots", None))
+        check_not_input(outs, inputs)
+        for o, folder in zip(outs, (False, False, True)):
+            if o is not None:
+                check_writable(o, folder=folder)
 
     if args.eval_what == "patches":
         from ..eval import patches
 
         if args.n_pairs < 1:
             raise UserError("--n-pairs must be >= 1")
+        check_outputs(args.datasets, args.table)
         res = patches.main(
             args.datasets,
             args.models,
@@ -136,6 +145,11 @@ def run(args) -> int:
             raise UserError("--n-features must be positive")
         if not args.features:
             raise UserError("--features is empty")
+        if args.weights_dir and not Path(args.weights_dir).is_dir():
+            raise UserError(f"--weights-dir {args.weights_dir}: no such folder")
+        if args.superpoint_weights and not Path(args.superpoint_weights).is_file():
+            raise UserError(f"--superpoint-weights {args.superpoint_weights}: no such file")
+        check_outputs(args.scenes, args.table or str(Path(args.json).with_suffix(".md")))
         conf = stereo.StereoConf(
             max_perspective=args.max_perspective,
             min_overlap=args.min_overlap,

@@ -29,7 +29,7 @@ EPILOG = """example:
 
 
 from ..defaults import N_FEATURES
-from ._args import angle_deg, positive_float, positive_int
+from ._args import angle_deg, nonneg_int, positive_float, positive_int
 
 
 def add_arguments(p):
@@ -77,7 +77,7 @@ def add_arguments(p):
     g.add_argument("--frames", metavar="A-B", help="frames of multi-frame files to use, 0-based, e.g. 0-17 or 0,2,4")
     g.add_argument("--mask", help="mask image (nonzero = use) or 'tag' (TAGSAM arm), for every image")
     g.add_argument("--body", default="real", help="body name recorded in the file (default 'real')")
-    p.add_argument("--seed", type=int, default=0, help="seed for pair subsets and reference patches")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed for pair subsets and reference patches")
     p.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
     p.add_argument(
         "--cluster",

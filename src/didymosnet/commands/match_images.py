@@ -40,12 +40,13 @@ def add_arguments(p):
 def run(args) -> int:
     import json
 
-    from ..outputs import check_output, write_text
+    from ..outputs import check_not_input, check_writable, write_text
     from ..tools.matching import match_image_pair
 
+    check_not_input((args.plot, args.json), (args.image0, args.image1))
     for out in (args.plot, args.json):
         if out is not None:
-            check_output(out, True)  # a folder or a file as parent: one line, before the work
+            check_writable(out)  # a folder, a file as parent, no write access: one line, before the work
     r = match_image_pair(
         args.image0,
         args.image1,

@@ -24,7 +24,9 @@ examples:
   didymosnet render --scene scenes/bennu --contact-sheet bennu.png   # sheet of an existing scene"""
 
 
-from ._args import fov_deg, image_size, positive_int
+from ._args import fov_deg, image_size, nonneg_int, positive_int
+
+SHEET_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")  # what PIL writes
 
 
 def add_arguments(p):
@@ -40,7 +42,7 @@ def add_arguments(p):
     g.add_argument("--n-images", type=positive_int, default=10)
     g.add_argument("--size", type=image_size, default=512, help="image width = height in pixels (default 512)")
     g.add_argument("--out", type=Path, help="output scene folder")
-    g.add_argument("--seed", type=int, default=0, help="same seed -> identical files")
+    g.add_argument("--seed", type=nonneg_int, default=0, help="same seed -> identical files")
     g.add_argument("--fov", type=fov_deg, default=20.0, help="field of view, degrees (default 20)")
     g.add_argument("--bits", type=int, choices=(8, 16), default=8)
     g.add_argument("--no-detail", action="store_true", help="plain mesh, no procedural relief")
@@ -73,7 +75,14 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from ..outputs import check_not_input, check_writable
     from ..scenes.render import render_depth_only, render_scene
+
+    if args.contact_sheet:  # before any rendering, so that a bad sheet path replaces no scene
+        if Path(args.contact_sheet).suffix.lower() not in SHEET_SUFFIXES:
+            raise UserError(f"--contact-sheet {args.contact_sheet}: give an image file name ({', '.join(SHEET_SUFFIXES)})")
+        check_not_input((args.contact_sheet,), (args.scene, args.out, args.mesh))
+        check_writable(args.contact_sheet)
 
     if args.scene and not args.depth_only:
         if not args.contact_sheet:

@@ -414,12 +414,12 @@ def write_header(f, feature: str, version: str, **extra) -> None:
 
 def resolve_out(path: Path, overwrite: bool) -> None:
     """Check an output path: not a folder, parent folders creatable (one UserError line)."""
-    from ..outputs import check_parent
+    from ..outputs import check_writable
 
     path = Path(path)
     if path.exists() and path.is_dir():
         raise UserError(f"--out {path} is a folder; give an .h5 file name")
-    check_parent(path)
+    check_writable(path)
 
 
 def file_state(path, feature: str, version: str, kind: str = "features") -> str:
@@ -438,6 +438,8 @@ def file_state(path, feature: str, version: str, kind: str = "features") -> str:
         with h5py.File(path, "r") as f:
             have_f, have_v, layout = get_texts([(f, "feature"), (f, "version"), (f, "descriptor_layout")], path)
             ours = have_f is not None and marker in f.attrs
+            if kind == "features" and "features_file" in f.attrs:  # a matches file (its header is its features')
+                ours = False
     except Exception:  # noqa: BLE001 - damaged or not HDF5: not ours
         return "foreign"
     if not ours:
@@ -447,6 +449,17 @@ def file_state(path, feature: str, version: str, kind: str = "features") -> str:
     if kind == "features" and layout != DESCRIPTOR_LAYOUT:
         return "old"
     return "same"
+
+
+def is_matches_file(path) -> bool:
+    """Whether ``path`` is a didymosnet matches file (``match`` writes ``features_file``)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return "features_file" in f.attrs
+    except Exception:  # noqa: BLE001 - damaged or not HDF5
+        return False
 
 
 def refusal(path, state: str, feature: str, version: str, what: str = "features") -> str:

@@ -39,6 +39,16 @@ def default_mask_for(inputs) -> str | None:
     return None
 
 
+def check_mask(spec) -> None:
+    """Before the work: a mask file ``spec`` (not None / "none" / "tag") exists and reads as an image
+    (one UserError line; else every image would fail on it separately)."""
+    if spec is None or spec in ("none", "tag"):
+        return
+    if not Path(spec).is_file():
+        raise UserError(f"mask {spec}: no such file (give an image file, 'tag' or 'none')")
+    read_gray(spec)
+
+
 def load_mask(spec: str | None, shape) -> np.ndarray | None:
     """``None`` / "none" → no mask; "tag" → :func:`tag_mask`; else an image file (nonzero = use)."""
     if spec is None or spec == "none":

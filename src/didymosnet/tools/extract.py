@@ -14,7 +14,7 @@ from ..errors import UserError
 from ..outputs import partial_path
 from ..extractors import N_FEATURES, make_extractor
 from ..features import h5files
-from ..features.masks import load_mask
+from ..features.masks import check_mask, load_mask
 from .images import MAX_SIDE, cap_size, collect_images, to_original
 
 
@@ -72,6 +72,7 @@ def extract_features(
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out)
     h5files.resolve_out(out, overwrite)
+    check_mask(mask)
     items, root = collect_images(inputs)
     ext = make_extractor(feature, n_features, weights, superpoint_weights=superpoint_weights, allow_random=allow_random)
     version = ext.version
@@ -91,6 +92,20 @@ def extract_features(
         if h5files.file_state(target, feature, version) not in ("same", "absent"):
             target.unlink(missing_ok=True)
     conf = {"n_features": int(n_features), "max_side": max_side, "weights": str(weights) if weights else None, "root": str(root)}
+    if state == "same" and not overwrite:  # resuming: the images already there must be of the same options
+        with h5files.open_h5(out) as f:
+            old = h5files.get_text(f, "conf", out, None)
+        try:
+            old = json.loads(old) if old else {}
+        except ValueError:
+            old = {}
+        diff = [k for k in ("n_features", "max_side") if k in old and old[k] != conf[k]]
+        if diff:
+            raise UserError(
+                f"{out} holds features extracted with "
+                + ", ".join(f"{k.replace('_', '-')} {old[k]}" for k in diff)
+                + f" (this run: {', '.join(str(conf[k]) for k in diff)}); use the same options, another --out or --overwrite"
+            )
     with h5files.open_h5(target, "a") as f:
         h5files.cleanup(f)
         h5files.write_header(f, feature, version, conf=json.dumps(conf))

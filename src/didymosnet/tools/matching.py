@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from ..outputs import partial_path
+from ..outputs import check_not_input, partial_path
 from ..features.geometry import RANSAC_PX, verify
 from ..features import h5files
 
@@ -159,6 +159,9 @@ def match_features(
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out)
     h5files.resolve_out(out, overwrite)
+    check_not_input((out,), (features,))
+    if h5files.is_matches_file(features):
+        raise UserError(f"{features} is a matches file; give the features file that `didymosnet extract` wrote")
     with h5files.open_h5(features) as ff:
         feature, version = (v or "" for v in h5files.get_texts([(ff, "feature"), (ff, "version")], features))
         names = h5files.list_groups(ff)

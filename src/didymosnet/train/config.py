@@ -68,6 +68,7 @@ _RANGES = {
     ("train", "max_steps_per_epoch"): (int, 1, True),
     ("train", "ede_from"): (float, 0.0, True),
     ("train", "stop_after"): (int, 1, True),
+    ("train", "seed"): (int, 0, True),
     ("data", "val_pairs"): (int, 1, True),
     ("data", "val_fraction"): (float, 0.0, False),
     ("data", "max_perspective"): (float, 0.0, False),
@@ -80,8 +81,38 @@ _RANGES = {
 }
 
 
+# (section or None for the top level, key) -> the values allowed (a type: any value of it)
+_CHOICES = {
+    (None, "model"): str,
+    ("train", "compile"): (True, False),
+    ("train", "channels_last"): (True, False),
+    ("train", "bf16_binary"): (True, False, "auto"),
+    ("train", "lr_decay"): ("linear", "none"),
+    ("train", "optimizer"): ("adam",),
+    ("train", "device"): str,
+    ("init", "head"): ("fresh", "simhash"),
+    ("distill", "teacher"): str,
+}
+
+
+def _check_choices(c: dict) -> None:
+    for (sec, key), ok in _CHOICES.items():
+        v = c[key] if sec is None else c[sec][key]
+        where = key if sec is None else f"{sec}.{key}"
+        if isinstance(ok, type):
+            if not isinstance(v, ok) or not v:
+                raise UserError(f"config {where} must be a name, got {v!r}")
+        elif not any(v is o or (isinstance(o, str) and v == o) for o in ok):
+            raise UserError(f"config {where} must be one of {', '.join(str(o).lower() for o in ok)}, got {v!r}")
+    for sec in ("init", "distill"):
+        w = c[sec]["weights"]
+        if w is not None and not isinstance(w, (str, Path)):
+            raise UserError(f"config {sec}.weights must be a file or pretrained:NAME, got {w!r}")
+
+
 def _check_values(c: dict) -> None:
     """One-line UserError for a config value of the wrong type or out of range."""
+    _check_choices(c)
     for (sec, key), (typ, lo, lo_ok) in _RANGES.items():
         v = c[sec][key]
         if v is None:

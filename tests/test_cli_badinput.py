@@ -1,0 +1,182 @@
+"""Bad inputs found by a CLI sweep (session 22): each is one `didymosnet CMD: error:` line before any
+work, and no input or existing output is changed."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+
+import numpy as np
+import pytest
+
+from didymosnet.cli import main
+from didymosnet.data import tag_frames
+from didymosnet.errors import UserError
+
+
+def _cli(*argv):
+    return main([str(a) for a in argv])
+
+
+def _sha(p):
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _one_line(capsys, *words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error:" in err[0] and all(w in err[0] for w in words), err
+    return err[0]
+
+
+@pytest.fixture(scope="module")
+def fm(tmp_path_factory):
+    """A features file of 2 TAG frames and its matches file."""
+    d = tmp_path_factory.mktemp("fm")
+    f, m = d / "f.h5", d / "m.h5"
+    frames = tag_frames()[:2]
+    assert _cli("extract", *frames, "--features", "sift", "--n-features", "300", "--out", f, "--quiet") == 0
+    assert _cli("match", f, "--exhaustive", "--out", m, "--quiet") == 0
+    return f, m
+
+
+def test_extract_refuses_a_matches_file_as_output(fm, tmp_path, capsys):
+    m = tmp_path / "m.h5"
+    shutil.copy(fm[1], m)
+    before = _sha(m)
+    assert _cli("extract", tag_frames()[2], "--features", "sift", "--n-features", "300", "--out", m, "--quiet") == 2
+    _one_line(capsys, "not a didymosnet features file")
+    assert _sha(m) == before
+
+
+def test_match_refuses_a_matches_file_as_features(fm, tmp_path, capsys):
+    assert _cli("match", fm[1], "--exhaustive", "--out", tmp_path / "x.h5", "--quiet") == 2
+    _one_line(capsys, "is a matches file")
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_extract_resume_with_other_options_is_refused(fm, tmp_path, capsys):
+    f = tmp_path / "f.h5"
+    shutil.copy(fm[0], f)
+    before = _sha(f)
+    assert _cli("extract", *tag_frames()[:3], "--features", "sift", "--n-features", "100", "--out", f, "--quiet") == 2
+    _one_line(capsys, "n-features 300")
+    assert _sha(f) == before
+
+
+def test_output_that_is_an_input_is_refused(fm, tmp_path, capsys):
+    f = tmp_path / "f.h5"
+    shutil.copy(fm[0], f)
+    before = _sha(f)
+    assert _cli("match", f, "--exhaustive", "--out", f, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    assert _cli("to-colmap", f, fm[1], "--database", f, "--overwrite") == 2
+    _one_line(capsys, "also an input")
+    assert _sha(f) == before
+    img = tmp_path / "b.png"
+    shutil.copy(tag_frames()[1], img)
+    before = _sha(img)
+    assert _cli("match-images", tag_frames()[0], img, "--plot", img) == 2
+    _one_line(capsys, "also an input")
+    seq = tmp_path / "seq"
+    seq.mkdir()
+    for p in tag_frames()[:3]:
+        shutil.copy(p, seq)
+    frame = seq / tag_frames()[0].name
+    before_frame = _sha(frame)
+    assert _cli("track", seq, "--features", "sift", "--out", frame, "--overwrite") == 2
+    _one_line(capsys, "also an input")
+    assert _sha(img) == before and _sha(frame) == before_frame
+
+
+def test_output_folder_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "a.txt"
+    f.write_text("keep")
+    assert _cli("render", "--body", "bennu", "--n-images", "1", "--size", "32", "--out", f) == 2
+    _one_line(capsys)
+    assert _cli("bench", "--rows", "sift", "--ns", "10", "--repeats", "5", "--json", f / "b.json") == 2
+    _one_line(capsys, "is a file")
+    assert f.read_text() == "keep"
+
+
+def test_bad_contact_sheet_fails_before_rendering(tmp_path, capsys):
+    out = tmp_path / "scene"
+    assert (
+        _cli("render", "--body", "bennu", "--n-images", "1", "--size", "32", "--out", out, "--contact-sheet", tmp_path / "c.txt")
+        == 2
+    )
+    _one_line(capsys, "--contact-sheet")
+    assert not out.exists()
+
+
+def test_negative_seed_is_an_argument_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        _cli("render", "--body", "bennu", "--n-images", "1", "--size", "32", "--out", tmp_path / "s", "--seed", "-1")
+    assert e.value.code == 2 and "Traceback" not in capsys.readouterr().err
+
+
+def test_eval_bad_outputs_and_weights_before_the_work(tmp_path, capsys):
+    d = tmp_path / "adir"
+    d.mkdir()
+    assert _cli("eval", "patches", tmp_path / "p.h5", "--models", "sift", "--json", d) == 2
+    _one_line(capsys, "is a folder")
+    assert (
+        _cli(
+            "eval",
+            "stereo",
+            tmp_path,
+            "--features",
+            "dog+didymosnet",
+            "--json",
+            tmp_path / "s.json",
+            "--weights-dir",
+            tmp_path / "nope",
+        )
+        == 2
+    )
+    _one_line(capsys, "--weights-dir")
+    with pytest.raises(SystemExit) as e:
+        _cli("eval", "stereo", tmp_path, "--json", tmp_path / "s.json", "--min-overlap", "2")
+    assert e.value.code == 2
+
+
+def test_extract_missing_mask_is_one_line(tmp_path, capsys):
+    assert (
+        _cli("extract", *tag_frames()[:3], "--features", "sift", "--mask", tmp_path / "nomask.png", "--out", tmp_path / "x.h5")
+        == 2
+    )
+    _one_line(capsys, "nomask.png")
+    assert not (tmp_path / "x.h5").exists()
+
+
+@pytest.mark.parametrize(
+    "train, msg",
+    [
+        ({"seed": -1}, "train.seed"),
+        ({"seed": 1.5}, "train.seed"),
+        ({"compile": "yes_please"}, "train.compile"),
+        ({"channels_last": "maybe"}, "train.channels_last"),
+        ({"device": ""}, "train.device"),
+    ],
+)
+def test_config_types_checked(train, msg):
+    from didymosnet.train.config import resolve_config
+
+    with pytest.raises(UserError, match=msg):
+        resolve_config({"train": train})
+
+
+def test_config_model_and_head_checked():
+    from didymosnet.train.config import resolve_config
+
+    with pytest.raises(UserError, match="config model"):
+        resolve_config({"model": ["a", "b"]})
+    with pytest.raises(UserError, match="init.head"):
+        resolve_config({"init": {"head": "banana"}})
+    assert resolve_config({"train": {"bf16_binary": "auto", "compile": True}})["train"]["compile"] is True
+
+
+def test_too_few_tracks_for_pairs_is_a_user_error():
+    from didymosnet.metrics import sample_eval_pairs
+
+    with pytest.raises(UserError, match="no track has two patches"):
+        sample_eval_pairs(np.arange(6), 10, seed=0)
