@@ -180,3 +180,15 @@ def test_too_few_tracks_for_pairs_is_a_user_error():
 
     with pytest.raises(UserError, match="no track has two patches"):
         sample_eval_pairs(np.arange(6), 10, seed=0)
+
+
+def test_unreadable_gif_and_video_are_one_line(tmp_path, capfd):
+    gif, mp4 = tmp_path / "x.gif", tmp_path / "x.mp4"
+    gif.write_text("hello world")
+    mp4.write_text("hello world")
+    assert _cli("track", gif, "--out", tmp_path / "t.h5") == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot read image frames" in err[0], err
+    assert _cli("extract", mp4, "--features", "sift", "--out", tmp_path / "x.h5") == 2
+    err = capfd.readouterr().err.strip().splitlines()  # FFmpeg's own log line would be a second one
+    assert len(err) == 1 and "video frame" in err[0], err

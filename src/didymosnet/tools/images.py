@@ -55,6 +55,7 @@ def read_video(path: Path) -> list[np.ndarray]:
 
     if not path.is_file():
         raise UserError(f"video file not found: {path}")
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # FFmpeg's own stderr lines (AV_LOG_QUIET): ours is one
     cap = cv2.VideoCapture(str(path))
     frames = []
     while True:

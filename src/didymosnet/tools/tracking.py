@@ -105,6 +105,8 @@ def track_sequence(
 
         items, _ = collect_images(inputs)
         if len(items) < 2:
+            if len(items) == 1:
+                items[0].load()  # an unreadable GIF or video counts as one frame: give its own error first
             raise UserError(f"need at least 2 frames to track, got {len(items)}")
         names, frames = [], []
         for it in tqdm(items, desc="read", unit="frame", disable=not progress):
