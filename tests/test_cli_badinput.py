@@ -192,3 +192,9 @@ def test_unreadable_gif_and_video_are_one_line(tmp_path, capfd):
     assert _cli("extract", mp4, "--features", "sift", "--out", tmp_path / "x.h5") == 2
     err = capfd.readouterr().err.strip().splitlines()  # FFmpeg's own log line would be a second one
     assert len(err) == 1 and "video frame" in err[0], err
+
+
+def test_principal_point_without_focal_length(fm, tmp_path, capsys):
+    assert _cli("to-colmap", fm[0], fm[1], "--database", tmp_path / "y.db", "--cx", "300") == 2
+    _one_line(capsys, "--fx")
+    assert not (tmp_path / "y.db").exists()

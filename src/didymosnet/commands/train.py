@@ -33,7 +33,7 @@ def run(args) -> int:
     over = {}
     if args.epochs is not None:
         over.setdefault("train", {})["epochs"] = args.epochs
-    if args.device:
+    if args.device is not None:
         over.setdefault("train", {})["device"] = args.device
     if over:
         conf = resolve_config(conf, **over)

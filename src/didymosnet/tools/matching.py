@@ -113,6 +113,8 @@ def read_intrinsics(camera_dir=None, fx=None, fy=None, cx=None, cy=None):
             return Ks[name]
 
         return lookup
+    if fx is None and any(v is not None for v in (fy, cx, cy)):
+        raise UserError("--fy / --cx / --cy need --fx (pixels)")
     if fx is not None:
         if cx is None or cy is None:
             raise UserError("--fx needs --cx and --cy (pixels)")
