@@ -198,3 +198,41 @@ def test_principal_point_without_focal_length(fm, tmp_path, capsys):
     assert _cli("to-colmap", fm[0], fm[1], "--database", tmp_path / "y.db", "--cx", "300") == 2
     _one_line(capsys, "--fx")
     assert not (tmp_path / "y.db").exists()
+
+
+def test_killed_first_extract_resumes_only_with_its_options(fm, tmp_path, capsys):
+    from didymosnet.outputs import partial_path
+
+    out = tmp_path / "a.h5"
+    shutil.copy(fm[0], partial_path(out))  # what a first run killed after two images leaves
+    assert _cli("extract", *tag_frames()[:3], "--features", "sift", "--n-features", "100", "--out", out, "--quiet") == 2
+    _one_line(capsys, "n-features 300")
+    assert not out.exists()
+
+
+def test_read_only_engine_cache_is_no_error(tmp_path, monkeypatch):
+    """The engine's .dnet cache is best effort: an unwritable cache folder still describes."""
+    from didymosnet.extractors import describer
+    from didymosnet import outputs
+
+    def refuse(path, folder=False):
+        raise UserError(f"cannot write {path}: Read-only file system")
+
+    monkeypatch.setattr(outputs, "check_writable", refuse)
+    monkeypatch.setattr(describer, "_cache_file", lambda model, weights: tmp_path / "engines" / "x.dnet")
+    from didymosnet.models import build_model
+
+    describer._store(build_model("didymosnet"), "didymosnet", tmp_path / "w.pt")  # no exception
+    assert not (tmp_path / "engines" / "x.dnet").exists()
+
+
+def test_contact_sheet_inside_the_scene_folder_is_allowed(tmp_path):
+    from didymosnet.outputs import check_not_input
+
+    scene = tmp_path / "s"
+    (scene / "images").mkdir(parents=True)
+    (scene / "images" / "000000.png").write_bytes(b"x")
+    (scene / "sheet.png").write_bytes(b"x")
+    check_not_input((scene / "sheet.png",), (scene / "images",))  # not one of the scene's images
+    with pytest.raises(UserError, match="also an input"):
+        check_not_input((scene / "images" / "000000.png",), (scene / "images",))

@@ -177,13 +177,18 @@ def test_render_resume_of_a_render_by_an_older_version(tmp_path, monkeypatch):
 
 
 def test_same_run_signature_rules():
-    from didymosnet.scenes.render import _same_run
+    from didymosnet.scenes.render import _option_defaults, _same_run
 
-    d = {"deblur": [0.0], "camera": [None]}
-    assert _same_run({"a": 1}, {"a": 1, "deblur": 0.0}, d)  # an option added since, at its default
-    assert not _same_run({"a": 1}, {"a": 1, "deblur": 0.1}, d)  # ... at another value
-    assert not _same_run({"a": 1}, {"a": 1, "grain": 0.0}, d)  # an unknown option
-    assert not _same_run({"a": 1, "gone": 2}, {"a": 1}, d)  # an option removed since
-    assert _same_run({"p": [{"w": 1}]}, {"p": [{"w": 1, "camera": None}]}, d)  # inside a list of phases
-    assert not _same_run({"p": [{"w": 1}]}, {"p": [{"w": 2, "camera": None}]}, d)
-    assert not _same_run({"p": [1, 2]}, {"p": [1]}, d)
+    d = {"renderer": {"deblur": 0.0}, "campaign": {"camera": None, "cone_deg": 0.0}}
+    r = lambda **kw: {"meta": {"renderer": kw}}  # noqa: E731
+    assert _same_run(r(a=1), r(a=1, deblur=0.0), d)  # an option added since, at its default
+    assert not _same_run(r(a=1), r(a=1, deblur=0.1), d)  # ... at another value
+    assert not _same_run(r(a=1), r(a=1, grain=0.0), d)  # an unknown option
+    assert not _same_run(r(a=1, gone=2), r(a=1), d)  # an option removed since
+    assert not _same_run({"a": 1}, {"a": 1, "deblur": 0.0}, d)  # defaults apply only where their class is
+    ph = lambda **kw: r(campaign=[{"w": 1, **kw}])  # noqa: E731
+    assert _same_run(ph(), ph(camera=None), d)  # inside the list of phases
+    assert not _same_run(ph(), ph(cone_deg=35.0), d)  # a Phase's default, not RenderConf's cone_deg
+    assert not _same_run(r(p=[1, 2]), r(p=[1]), d)
+    real = _option_defaults()
+    assert real["renderer"]["cone_deg"] == 35.0 and real["campaign"]["cone_deg"] == 0.0

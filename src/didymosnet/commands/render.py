@@ -81,7 +81,8 @@ def run(args) -> int:
     if args.contact_sheet:  # before any rendering, so that a bad sheet path replaces no scene
         if Path(args.contact_sheet).suffix.lower() not in SHEET_SUFFIXES:
             raise UserError(f"--contact-sheet {args.contact_sheet}: give an image file name ({', '.join(SHEET_SUFFIXES)})")
-        check_not_input((args.contact_sheet,), (args.scene, args.out, args.mesh))
+        scenes = [Path(d) / "images" for d in (args.scene, args.out) if d is not None]  # a scene's images
+        check_not_input((args.contact_sheet,), (*scenes, args.mesh))
         check_writable(args.contact_sheet)
 
     if args.scene and not args.depth_only:

@@ -46,11 +46,10 @@ def run(args) -> int:
     from ..features.masks import load_mask
     from ..tools.tracking import track_sequence, track_stats, write_tracks
 
-    from ..outputs import check_not_input, check_output, check_writable
+    from ..outputs import check_not_input, check_output
 
     check_not_input((args.out, args.plot), args.inputs)
-    check_output(args.out, args.overwrite)  # before the long part; written atomically at the end
-    check_writable(args.out)
+    check_output(args.out, args.overwrite)  # before the long part (also: writable); written atomically at the end
     if args.plot:
         check_not_input((Path(args.plot) / "tracks.png",), args.inputs)
         check_output(Path(args.plot) / "tracks.png", True)

@@ -100,6 +100,8 @@ def _from_cache(model: str, weights: Path, threads) -> Describer | None:
 
 
 def _store(net, model: str, weights: Path) -> None:
+    from ..errors import UserError
+
     try:
         from ..engine.export import export_model
         from ..outputs import atomic_output
@@ -108,7 +110,7 @@ def _store(net, model: str, weights: Path) -> None:
         p.parent.mkdir(parents=True, exist_ok=True)
         with atomic_output(p, overwrite=True) as tmp:
             export_model(net, tmp)
-    except OSError:  # a read-only home: no cache, no harm
+    except (OSError, UserError):  # a read-only home (the output check says so as a UserError): no cache, no harm
         pass
 
 

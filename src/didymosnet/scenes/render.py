@@ -217,32 +217,40 @@ def _render_task(root, name, cam, R, t, sun, conf, seed, with_image):
 
 
 def _option_defaults() -> dict:
-    """{field name: its default, as JSON} of the dataclasses whose fields a render signature holds
-    (RenderConf, SurfaceDetail, Phase): the values that a version before the field existed rendered with."""
+    """{signature key: {field name: its default, as JSON}} for the dataclasses a render signature holds
+    under that key (``renderer``: RenderConf, ``detail_params``: SurfaceDetail, ``campaign``: each
+    Phase): the values that a version before a field existed rendered with."""
     import json
     from dataclasses import MISSING, fields
 
     from .viewpoints import Phase
 
-    out: dict = {}
-    for cls in (RenderConf, SurfaceDetail, Phase):
-        for f in fields(cls):
-            if f.default is not MISSING:
-                out.setdefault(f.name, []).append(json.loads(json.dumps(f.default, default=str)))
-    return out
+    def of(cls):
+        return {f.name: json.loads(json.dumps(f.default, default=str)) for f in fields(cls) if f.default is not MISSING}
+
+    return {"renderer": of(RenderConf), "detail_params": of(SurfaceDetail), "campaign": of(Phase)}
 
 
-def _same_run(stored, current, defaults: dict | None = None) -> bool:
+_NO_DEFAULT = object()
+
+
+def _same_run(stored, current, defaults: dict | None = None, here: dict | None = None) -> bool:
     """Whether an interrupted render's signature ``stored`` (JSON) is that of ``current``. An option
     that ``stored`` lacks (written by a version before the option existed) matches when ``current``
-    holds its default, so a newer version resumes an older render whose settings it reproduces."""
+    holds its default, so a newer version resumes an older render whose settings it reproduces
+    (the renderer's code itself is not recorded). ``defaults``: :func:`_option_defaults`; ``here``:
+    the defaults of the dataclass whose fields this level holds (none at the top)."""
     defaults = _option_defaults() if defaults is None else defaults
+    here = {} if here is None else here
     if isinstance(stored, dict) and isinstance(current, dict):
         if set(stored) - set(current):
             return False
-        return all(_same_run(stored[k], v, defaults) if k in stored else v in defaults.get(k, []) for k, v in current.items())
+        return all(
+            _same_run(stored[k], v, defaults, defaults.get(k, {})) if k in stored else here.get(k, _NO_DEFAULT) == v
+            for k, v in current.items()
+        )
     if isinstance(stored, list) and isinstance(current, list):
-        return len(stored) == len(current) and all(_same_run(a, b, defaults) for a, b in zip(stored, current))
+        return len(stored) == len(current) and all(_same_run(a, b, defaults, here) for a, b in zip(stored, current))
     return stored == current
 
 

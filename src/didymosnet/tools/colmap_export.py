@@ -25,12 +25,11 @@ def export_colmap(features, matches, database, intrinsics=None, overwrite=False)
     The database is built under a temporary name and renamed over ``database`` only when
     complete (:func:`didymosnet.outputs.atomic_output`): a bad input or camera leaves an
     existing database as it was."""
-    from ..outputs import atomic_output, check_not_input, check_output, check_writable
+    from ..outputs import atomic_output, check_not_input, check_output
 
     database = Path(database)
     check_not_input((database,), (features, matches))
-    check_output(database, overwrite)
-    check_writable(database)
+    check_output(database, overwrite)  # also: its folder accepts a new file
     with atomic_output(database, overwrite=overwrite, checked=True) as tmp:
         return _export(features, matches, tmp, intrinsics)
 

@@ -92,9 +92,10 @@ def extract_features(
         if h5files.file_state(target, feature, version) not in ("same", "absent"):
             target.unlink(missing_ok=True)
     conf = {"n_features": int(n_features), "max_side": max_side, "weights": str(weights) if weights else None, "root": str(root)}
-    if state == "same" and not overwrite:  # resuming: the images already there must be of the same options
-        with h5files.open_h5(out) as f:
-            old = h5files.get_text(f, "conf", out, None)
+    resumed = not overwrite and target.exists() and h5files.file_state(target, feature, version) == "same"
+    if resumed:  # resuming `out` or a killed run's temporary: the images already there must be of the same options
+        with h5files.open_h5(target) as f:
+            old = h5files.get_text(f, "conf", target, None)
         try:
             old = json.loads(old) if old else {}
         except ValueError:
