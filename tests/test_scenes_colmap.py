@@ -149,3 +149,15 @@ def test_rgb_replicated_gray_is_gray(tmp_path):
     img = load_scene(tmp_path).load_image(0)
     assert img.dtype == np.uint16 and img.shape == (12, 16)
     np.testing.assert_array_equal(img, g)
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    """The model files are written through mkstemp (0600); they get the usual 0666 & ~umask."""
+    import os
+    import stat
+
+    from didymosnet.scenes.colmap import _atomic_write, _umask
+
+    _atomic_write(tmp_path / "cameras.bin", b"x")
+    mode = stat.S_IMODE(os.stat(tmp_path / "cameras.bin").st_mode)
+    assert mode == 0o666 & ~_umask() and mode != 0o600 or _umask() == 0o066

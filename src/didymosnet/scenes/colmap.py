@@ -310,6 +310,18 @@ def read_model(path) -> ColmapModel:
 
 
 # ----------------------------------------------------------------------------------------------- writing
+def _umask() -> int:
+    """The process umask (read once: reading it means setting it)."""
+    global _UMASK
+    if _UMASK is None:
+        _UMASK = os.umask(0o022)
+        os.umask(_UMASK)
+    return _UMASK
+
+
+_UMASK = None
+
+
 def _atomic_write(path: Path, data: bytes):
     """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -317,6 +329,7 @@ def _atomic_write(path: Path, data: bytes):
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make the scene private to its writer
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
