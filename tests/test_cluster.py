@@ -109,6 +109,26 @@ def test_eval_stereo_on_cluster_same_records(tmp_path, scene, client):
     assert a["results"][0]["n_pairs"] > 0
 
 
+def _interrupted_render(out, n, after, conf, monkeypatch):
+    """Render ``n`` Bennu images (seed 9) into ``out``, interrupted after ``after`` of them; returns the
+    list the render tasks append to (cleared) and the original task function."""
+    from didymosnet.scenes import render as R
+
+    calls, orig = [], R._render_task
+
+    def dies(*task):
+        if len(calls) == after:
+            raise KeyboardInterrupt
+        calls.append(task[1])
+        return orig(*task)
+
+    monkeypatch.setattr(R, "_render_task", dies)
+    with pytest.raises(KeyboardInterrupt):
+        render_scene("bennu", out, n, seed=9, conf=conf, workers=1, progress=False)
+    calls.clear()
+    return calls, orig
+
+
 def test_render_resume_skips_finished_images_and_matches(tmp_path, monkeypatch):
     """An interrupted render (killed after 3 of 6 images) resumes with --resume: it renders only
     the other 3, and the folder equals an uninterrupted render byte for byte."""
@@ -116,20 +136,8 @@ def test_render_resume_skips_finished_images_and_matches(tmp_path, monkeypatch):
 
     conf = RenderConf(size=64)
     render_scene("bennu", tmp_path / "full", 6, seed=9, conf=conf, workers=1, progress=False)
-    calls = []
-    orig = R._render_task
-
-    def dies_after_three(*task):
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        calls.append(task[1])
-        return orig(*task)
-
-    monkeypatch.setattr(R, "_render_task", dies_after_three)
-    with pytest.raises(KeyboardInterrupt):
-        render_scene("bennu", tmp_path / "cut", 6, seed=9, conf=conf, workers=1, progress=False)
+    calls, orig = _interrupted_render(tmp_path / "cut", 6, 3, conf, monkeypatch)
     assert not (tmp_path / "cut" / "cameras.bin").exists()
-    calls.clear()
     monkeypatch.setattr(R, "_render_task", lambda *t: (calls.append(t[1]), orig(*t))[1])
     with pytest.raises(UserError, match="other options"):
         render_scene("bennu", tmp_path / "cut", 6, seed=10, conf=conf, workers=1, progress=False, resume=True)
@@ -148,18 +156,7 @@ def test_render_resume_of_a_render_by_an_older_version(tmp_path, monkeypatch):
     from didymosnet.scenes import render as R
 
     conf = RenderConf(size=64)
-    orig = R._render_task
-    calls = []
-
-    def dies_after_two(*task):
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        calls.append(task[1])
-        return orig(*task)
-
-    monkeypatch.setattr(R, "_render_task", dies_after_two)
-    with pytest.raises(KeyboardInterrupt):
-        render_scene("bennu", tmp_path / "cut", 4, seed=9, conf=conf, workers=1, progress=False)
+    calls, orig = _interrupted_render(tmp_path / "cut", 4, 2, conf, monkeypatch)
     rec = tmp_path / "cut" / R.WORK / "run.json"
     sig = json.loads(rec.read_text())
     for k in ("stray_light", "deblur"):  # options added in session 21
