@@ -236,3 +236,12 @@ def test_contact_sheet_inside_the_scene_folder_is_allowed(tmp_path):
     check_not_input((scene / "sheet.png",), (scene / "images",))  # not one of the scene's images
     with pytest.raises(UserError, match="also an input"):
         check_not_input((scene / "images" / "000000.png",), (scene / "images",))
+
+
+def test_output_matched_by_an_input_glob_is_refused(tmp_path):
+    from didymosnet.outputs import check_not_input
+
+    (tmp_path / "a.png").write_bytes(b"x")
+    with pytest.raises(UserError, match="also an input"):
+        check_not_input((tmp_path / "a.png",), (str(tmp_path / "*.png"),))
+    check_not_input((tmp_path / "b.png",), (str(tmp_path / "*.png"),))  # not there yet: not an input

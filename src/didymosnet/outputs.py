@@ -84,8 +84,18 @@ def check_not_input(
     outputs, inputs, suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif")
 ) -> None:
     """UserError when an output path (None: not given) is one of the command's inputs, or an
-    existing image (``suffixes``) directly inside an input folder: the run would replace what it reads."""
-    ins = [Path(i).resolve() for i in inputs if i is not None]
+    existing image (``suffixes``) directly inside an input folder, or one that an input glob matches:
+    the run would replace what it reads."""
+    import glob
+
+    ins = []
+    for i in inputs:
+        if i is None:
+            continue
+        if any(c in str(i) for c in "*?[") and not Path(i).exists():
+            ins += [Path(g).resolve() for g in glob.glob(str(i))]
+        else:
+            ins.append(Path(i).resolve())
     for o in outputs:
         if o is None:
             continue
