@@ -8,6 +8,7 @@ import torch
 from didymosnet.cli import main
 from didymosnet.errors import UserError
 from didymosnet.models import build_model, load_weights
+from didymosnet.models.zoo import read_weights
 from didymosnet.train.config import resolve_config
 from didymosnet.train.trainer import Trainer
 
@@ -151,3 +152,26 @@ def test_stop_after_follows_the_first_epochs_of_the_longer_schedule(patch_file, 
 def test_stop_after_range(v):
     with pytest.raises(UserError, match="stop_after"):
         resolve_config({"train": {"epochs": 3, "stop_after": v}})
+
+
+def test_keep_epochs_writes_each_epoch_with_its_validation(patch_file, tmp_path):
+    # keep_epochs: epoch_001.pt … are the weights after each epoch; the last equals the trained model,
+    # and each file's metadata holds that epoch's validation row (a file per epoch, not only the best)
+    tr = Trainer(conf(patch_file, "didymosnet", epochs=2, max_steps_per_epoch=2, keep_epochs=True), tmp_path / "r", progress=False)
+    tr.fit()
+    rows = [json.loads(x) for x in (tmp_path / "r/metrics.jsonl").read_text().splitlines()]
+    files = sorted((tmp_path / "r").glob("epoch_*.pt"))
+    assert [f.name for f in files] == ["epoch_001.pt", "epoch_002.pt"]
+    for f, row in zip(files, rows):
+        meta = read_weights(f)["meta"]
+        assert json.loads(meta["epoch_val"])["val_fpr95"] == pytest.approx(row["val_fpr95"])
+        assert meta["epochs_done"] == row["epoch"]
+    first, last = (read_weights(f)["state_dict"] for f in files)
+    for k, v in tr.model.state_dict().items():
+        assert torch.equal(v.contiguous(), last[k].contiguous()), k
+    assert any(not torch.equal(first[k], last[k]) for k in last)
+    m = build_model("didymosnet")
+    load_weights(m, files[0])  # an epoch file is an ordinary weights file
+    off = Trainer(conf(patch_file, "didymosnet", epochs=1, max_steps_per_epoch=1), tmp_path / "s", progress=False)
+    off.fit()
+    assert not list((tmp_path / "s").glob("epoch_*.pt"))  # off by default

@@ -46,6 +46,9 @@ DEFAULTS: dict = {
         # stop after this many epochs of the `epochs`-long lr / EDE schedule (None: run all of it); a
         # short run then follows exactly the first epochs of a longer one (leave-one-body-out runs)
         "stop_after": None,
+        # also write every epoch's weights as RUN/epoch_NNN.pt (with that epoch's validation in the metadata),
+        # so that a run can be selected afterwards on another validation set
+        "keep_epochs": False,
     },
     "loss": {"margin": 1.2, "alpha": 2.0, "sos_k": 8, "gamma": 0.1},
     # Warm start (docs/training.md, "Binary nets"): copy every layer of a trained weights file
@@ -86,6 +89,7 @@ _CHOICES = {
     (None, "model"): str,
     ("train", "compile"): (True, False),
     ("train", "channels_last"): (True, False),
+    ("train", "keep_epochs"): (True, False),
     ("train", "bf16_binary"): (True, False, "auto"),
     ("train", "lr_decay"): ("linear", "none"),
     ("train", "optimizer"): ("adam",),

@@ -5,7 +5,8 @@ A run directory holds ``config.yaml`` (resolved), ``metrics.csv`` and
 ``metrics.jsonl`` (one row per epoch: loss terms, validation FPR95, patches/s),
 ``checkpoint.pt`` (written atomically at every epoch end) and ``model.pt``
 (versioned weights of the best validation FPR95, loadable with
-:func:`didymosnet.models.load_weights`).
+:func:`didymosnet.models.load_weights`); with ``train.keep_epochs``, also
+``epoch_NNN.pt``, the weights after every epoch, for selection on another set.
 
 Determinism: epoch e draws its batches from ``rng([seed, e])`` and seeds torch
 with (seed, e), so a run resumed from an epoch checkpoint reproduces the
@@ -38,6 +39,7 @@ from ..metrics import sample_eval_pairs
 from .validation import describe, validate
 
 CHECKPOINT = "checkpoint.pt"
+EPOCH_FILE = "epoch_{:03d}.pt"  # train.keep_epochs: the weights after each epoch (1-based)
 METRIC_KEYS = [
     "epoch",
     "step",
@@ -433,6 +435,9 @@ class Trainer:
             if not row["collapsed"] and row["val_fpr95"] <= self.best:  # a collapsed epoch is never kept
                 self.best = row["val_fpr95"]
                 self.save_model(self.run_dir / "model.pt")
+            if self.conf["train"]["keep_epochs"]:
+                val = {k: row[k] for k in ("val_fpr95", "val_distinct", "val_bit_balance", "collapsed")}
+                self.save_model(self.run_dir / EPOCH_FILE.format(self.epoch), epoch_val=val)
             self._log(row)
             _atomic_torch_save(self.state(), ck)
             if self.progress:
@@ -447,7 +452,8 @@ class Trainer:
                 )
         return row
 
-    def save_model(self, path) -> Path:
+    def save_model(self, path, epoch_val: dict | None = None) -> Path:
+        """Write the current weights with the run's budget; ``epoch_val``: this epoch's validation, for epoch files."""
         c = self.conf
         meta = {
             "epochs_done": self.epoch,
@@ -461,6 +467,8 @@ class Trainer:
             "machine": machine_description(),
             "config": json.dumps(c, sort_keys=True),
         }
+        if epoch_val is not None:
+            meta["epoch_val"] = json.dumps(epoch_val, sort_keys=True)
         was = self.model.training
         m = self.model.to(memory_format=torch.contiguous_format)
         path = save_weights(m.eval(), path, meta=meta)
