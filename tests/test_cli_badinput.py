@@ -6,11 +6,13 @@ from __future__ import annotations
 import hashlib
 import shutil
 
+import h5py
 import numpy as np
 import pytest
 
 from didymosnet.cli import main
 from didymosnet.data import tag_frames
+from didymosnet.defaults import RANSAC_PX
 from didymosnet.errors import UserError
 
 
@@ -245,3 +247,40 @@ def test_output_matched_by_an_input_glob_is_refused(tmp_path):
     with pytest.raises(UserError, match="also an input"):
         check_not_input((tmp_path / "a.png",), (str(tmp_path / "*.png"),))
     check_not_input((tmp_path / "b.png",), (str(tmp_path / "*.png"),))  # not there yet: not an input
+
+
+def test_match_options_that_would_be_ignored_are_refused(fm, tmp_path, capsys):
+    # a RANSAC threshold or intrinsics without the verification that uses them used to be dropped silently
+    out = tmp_path / "m.h5"
+    assert _cli("match", fm[0], "--exhaustive", "--ransac-px", "2", "--out", out, "--quiet") == 2
+    _one_line(capsys, "--ransac-px", "--verify")
+    for extra in (["--fx", "500"], ["--verify", "fundamental", "--fx", "500"]):
+        assert _cli("match", fm[0], "--exhaustive", *extra, "--out", out, "--quiet") == 2
+        _one_line(capsys, "essential")
+    assert not out.exists()
+    assert _cli("match", fm[0], "--exhaustive", "--verify", "fundamental", "--out", out, "--quiet") == 0
+    with h5py.File(out, "r") as h:
+        assert {float(g.attrs["ransac_px"]) for g in _pairs(h)} == {RANSAC_PX}  # the documented default
+    assert (
+        _cli(
+            "match", fm[0], "--exhaustive", "--verify", "fundamental", "--ransac-px", "2", "--out", out, "--overwrite", "--quiet"
+        )
+        == 0
+    )
+    with h5py.File(out, "r") as h:
+        assert {float(g.attrs["ransac_px"]) for g in _pairs(h)} == {2.0}
+
+
+def _pairs(h):
+    return [g for k in h for g in h[k].values() if isinstance(g, h5py.Group)]
+
+
+def test_eval_weights_for_sift_only_and_models_full_without_json(tmp_path, capsys):
+    # options that nothing would read: one line, not a silent success
+    w = tmp_path / "w.pt"
+    w.write_bytes(b"x")
+    assert _cli("eval", "patches", tmp_path / "p.h5", "--models", "sift", "--weights", w, "--json", tmp_path / "o.json") == 2
+    _one_line(capsys, "--weights", "sift")
+    assert _cli("models", "--full") == 2
+    _one_line(capsys, "--full", "--json")
+    assert _cli("models", "--full", "--json") == 0

@@ -65,7 +65,7 @@ def test_render_patches_match_and_demo_defaults():
         default_conf["angle_tol"],
     )
     assert m.views == homographic.default_conf["views"]
-    assert _args("match", "f.h5", "--out", "m.h5", "--exhaustive").ransac_px == RANSAC_PX
+    assert _args("match", "f.h5", "--out", "m.h5", "--exhaustive").ransac_px is None  # RANSAC_PX with --verify
     assert _args("match-images", "a.png", "b.png").ransac_px == RANSAC_PX
     assert _args("track", "seq", "--out", "t.h5").ransac_px == RANSAC_PX
     assert (

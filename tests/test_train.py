@@ -157,7 +157,9 @@ def test_stop_after_range(v):
 def test_keep_epochs_writes_each_epoch_with_its_validation(patch_file, tmp_path):
     # keep_epochs: epoch_001.pt … are the weights after each epoch; the last equals the trained model,
     # and each file's metadata holds that epoch's validation row (a file per epoch, not only the best)
-    tr = Trainer(conf(patch_file, "didymosnet", epochs=2, max_steps_per_epoch=2, keep_epochs=True), tmp_path / "r", progress=False)
+    tr = Trainer(
+        conf(patch_file, "didymosnet", epochs=2, max_steps_per_epoch=2, keep_epochs=True), tmp_path / "r", progress=False
+    )
     tr.fit()
     rows = [json.loads(x) for x in (tmp_path / "r/metrics.jsonl").read_text().splitlines()]
     files = sorted((tmp_path / "r").glob("epoch_*.pt"))

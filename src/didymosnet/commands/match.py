@@ -34,7 +34,7 @@ def add_arguments(p):
     p.add_argument("--out", type=Path, required=True, help="matches .h5 file")
     p.add_argument("--ratio", type=ratio, help="Lowe ratio test threshold in (0, 1] (default: none)")
     p.add_argument("--verify", choices=("fundamental", "essential"), help="RANSAC model (default: no verification)")
-    p.add_argument("--ransac-px", type=positive_float, default=RANSAC_PX, help="RANSAC threshold in pixels (default %(default)s)")
+    p.add_argument("--ransac-px", type=positive_float, help=f"RANSAC threshold in pixels, with --verify (default {RANSAC_PX})")
     p.add_argument("--camera", type=Path, metavar="COLMAP_DIR", help="COLMAP model with intrinsics (per image)")
     for k in ("fx", "fy", "cx", "cy"):
         p.add_argument(f"--{k}", type=float, help="pinhole intrinsics in pixels (fy defaults to fx)")
@@ -50,6 +50,11 @@ def run(args) -> int:
         raise UserError("--sequential K needs K >= 1")
     if args.ratio is not None and not 0 < args.ratio <= 1:
         raise UserError(f"--ratio must be in (0, 1], got {args.ratio}")
+    if args.verify is None and args.ransac_px is not None:
+        raise UserError("--ransac-px is the RANSAC threshold: it needs --verify fundamental|essential")
+    has_k = args.camera is not None or any(getattr(args, k) is not None for k in ("fx", "fy", "cx", "cy"))
+    if has_k and args.verify != "essential":
+        raise UserError("intrinsics (--camera, --fx …) are used only by --verify essential")
     K = read_intrinsics(args.camera, args.fx, args.fy, args.cx, args.cy)
     r = match_features(
         args.features,
@@ -59,7 +64,7 @@ def run(args) -> int:
         args.exhaustive,
         args.ratio,
         args.verify,
-        args.ransac_px,
+        RANSAC_PX if args.ransac_px is None else args.ransac_px,
         K,
         args.overwrite,
         progress=not args.quiet,

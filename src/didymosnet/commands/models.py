@@ -18,6 +18,10 @@ def run(args) -> int:
 
     from ..complexity import format_table, to_records, zoo_complexity
 
+    if args.full and not args.json:
+        from ..errors import UserError
+
+        raise UserError("--full adds the breakdown to the JSON: use it with --json")
     rows = zoo_complexity()
     if args.json:
         print(json.dumps(to_records(rows, full=args.full), indent=2))

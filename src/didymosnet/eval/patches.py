@@ -260,6 +260,8 @@ def evaluate_patches(
     learned = [m for m in models if m not in ("sift", "simhash")]
     if weights and len(learned) > 1:
         raise UserError("--weights names one file; use --weights-dir for several models")
+    if weights and not learned and "simhash" not in models:
+        raise UserError("--weights is for a learned model (or simhash's float net); sift has no weights")
     for m in learned:
         get_spec(m)  # an unknown name is an error, not an "n/a" row
     if weights_dir is not None and not Path(weights_dir).is_dir():
