@@ -284,3 +284,18 @@ def test_eval_weights_for_sift_only_and_models_full_without_json(tmp_path, capsy
     assert _cli("models", "--full") == 2
     _one_line(capsys, "--full", "--json")
     assert _cli("models", "--full", "--json") == 0
+
+
+def test_a_failed_command_leaves_no_empty_output_folder(fm, tmp_path, capsys):
+    # the output folders are created before the work (check_parent); a command that then fails removes
+    # the ones it created and left empty, and keeps folders that were there or that hold a file
+    out = tmp_path / "new" / "deeper" / "f.h5"
+    assert _cli("extract", tag_frames()[0], "--mask", tmp_path / "nomask.png", "--out", out, "--quiet") == 2
+    _one_line(capsys, "mask")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "kept").mkdir()
+    assert _cli("extract", tag_frames()[0], "--mask", tmp_path / "nomask.png", "--out", tmp_path / "kept/f.h5") == 2
+    assert (tmp_path / "kept").is_dir()
+    good = tmp_path / "made" / "f.h5"
+    assert _cli("extract", tag_frames()[0], "--features", "orb", "--n-features", "50", "--out", good, "--quiet") == 0
+    assert good.is_file()

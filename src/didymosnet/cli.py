@@ -51,16 +51,25 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    from . import outputs
+
+    outputs.forget_created_folders()  # only this command's folders
+    rc = 1
     try:
-        rc = args._run(args)
+        rc = int(args._run(args) or 0)
     except (UserError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
         msg = str(e) if isinstance(e, UserError) else f"{e.strerror or e}: {e.filename}"
         print(f"didymosnet {args._name}: error: {msg}", file=sys.stderr)
-        return 2
+        rc = 2
     except KeyboardInterrupt:
         print(f"didymosnet {args._name}: interrupted", file=sys.stderr)
-        return 130
-    return int(rc or 0)
+        rc = 130
+    finally:
+        if rc == 0:
+            outputs.forget_created_folders()
+        else:
+            outputs.remove_created_folders()  # a failed command leaves no empty output folder
+    return rc
 
 
 if __name__ == "__main__":  # pragma: no cover

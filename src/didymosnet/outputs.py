@@ -7,6 +7,8 @@
   from a killed run is removed by the next run.
 * A path whose parent is a file, or an output that is a folder where a file is expected
   (or the reverse), is one :class:`UserError` line.
+* Missing output folders are created before the work; a command that fails removes those
+  it created and left empty (:func:`remove_created_folders`, called by ``didymosnet.cli.main``).
 
 :func:`atomic_output` is the context manager for files, :func:`atomic_dir` for folders;
 :func:`check_output` only checks (for outputs that a command appends to and resumes, such as
@@ -29,18 +31,42 @@ def partial_path(path) -> Path:
     return path.with_name(f".{path.name}.partial")
 
 
+#: folders that :func:`check_parent` created in this process, outermost first, so that a failed command
+#: can remove the ones it left empty (:func:`remove_created_folders`)
+_created: list[Path] = []
+
+
 def check_parent(path) -> None:
     """Create the parent folders of ``path``; one UserError line if a parent is a file."""
     path = Path(path)
+    missing = []
     for p in [path.parent, *path.parent.parents]:
         if p.exists():
             if not p.is_dir():
                 raise UserError(f"cannot write {path}: {p} is a file, not a folder")
             break
+        missing.append(p)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UserError(f"cannot create the folder of {path}: {e.strerror}") from None
+    _created.extend(reversed(missing))
+
+
+def remove_created_folders() -> None:
+    """Remove the folders that :func:`check_parent` created and that are still empty (innermost
+    first): a command that fails leaves no empty output folder behind. Forgets them all."""
+    for p in reversed(_created):
+        try:
+            p.rmdir()  # only an empty folder
+        except OSError:
+            pass
+    forget_created_folders()
+
+
+def forget_created_folders() -> None:
+    """Keep the folders created so far (a command that succeeded)."""
+    _created.clear()
 
 
 def check_output(path, overwrite: bool, folder: bool = False, flag: str = "--overwrite") -> bool:
