@@ -2,6 +2,7 @@
 
     python scripts/install_weights.py [--runs /work/runs] [--prefix bennu_] [--suffix _v2] [MODEL...]
     python scripts/install_weights.py --run /work/runs/bennu_fast_pm_warm_distill didymosnet_pm
+    python scripts/install_weights.py --run RUN didymosnet_pmp --epoch 7 --name didymosnet_pmp_universal_v2 ...
     python scripts/install_weights.py --run /work/runs/s15_v4_lwf100 didymosnet --name didymosnet_universal \
         --body all --config-file configs/real/universal_didymosnet_v4_lwf100.yaml
 
@@ -41,12 +42,20 @@ def _check_not_collapsed(run: Path, meta: dict) -> None:
         raise SystemExit(f"install_weights: {run}: the run collapsed (too few distinct descriptors); not shipped")
 
 
-def install(run: Path, model: str, body: str, config_file: str | None = None, name: str | None = None) -> Path:
+def install(
+    run: Path, model: str, body: str, config_file: str | None = None, name: str | None = None, epoch: int | None = None
+) -> Path:
+    """``epoch``: ship ``epoch_NNN.pt`` (a run with ``train.keep_epochs``, selected on another validation set)
+    instead of ``model.pt``; its own validation FPR95 is recorded, not the run's best so far."""
     from didymosnet.models.zoo import build_model, load_weights, save_weights
+    from didymosnet.train.trainer import EPOCH_FILE
 
     net = build_model(model)
-    meta = load_weights(net, run / "model.pt")
+    meta = load_weights(net, run / ("model.pt" if epoch is None else EPOCH_FILE.format(epoch)))
     _check_not_collapsed(run, meta)
+    if epoch is not None:
+        meta["best_val_fpr95"] = json.loads(meta["epoch_val"])["val_fpr95"]
+        meta["selected_epoch"] = epoch
     meta.update(train_body=body, run_dir=str(run), config_file=config_file or f"configs/pretrained/{run.name}.yaml")
     out = save_weights(net.eval(), WDIR / f"{name or model}.pt", meta=meta)
     if out.stat().st_size > MAX_BYTES:  # HyNet: 5.35 MB in float32
@@ -142,6 +151,7 @@ def write_record(rows: list[dict]) -> None:
 
 def main(argv=None) -> int:
     from didymosnet.errors import UserError
+    from didymosnet.train.trainer import EPOCH_FILE
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("models", nargs="*", default=MODELS)
@@ -152,18 +162,22 @@ def main(argv=None) -> int:
     ap.add_argument("--run", type=Path, help="one run directory (then name exactly one MODEL)")
     ap.add_argument("--config-file", help="config recorded in the metadata (default configs/pretrained/<run>.yaml)")
     ap.add_argument("--name", help="file name stem in the package (default: MODEL; needs --run)")
+    ap.add_argument("--epoch", type=int, help="ship the run's epoch_NNN.pt instead of model.pt (needs --run)")
     a = ap.parse_args(argv)
     if a.run is not None and len(a.models) != 1:
         raise SystemExit("install_weights: --run needs exactly one MODEL")
     if a.name is not None and (a.run is None or not a.name.isidentifier() or not a.name.startswith(a.models[0] + "_")):
         raise SystemExit("install_weights: --name needs --run and must be MODEL_<suffix> (e.g. didymosnet_universal)")
+    if a.epoch is not None and a.run is None:
+        raise SystemExit("install_weights: --epoch needs --run")
     for m in a.models:
         run = a.run or Path(a.runs) / f"{a.prefix}{m}{a.suffix}"
-        if not (run / "model.pt").is_file():
-            print(f"{m}: no {run / 'model.pt'}, skipped", file=sys.stderr)
+        src = run / ("model.pt" if a.epoch is None else EPOCH_FILE.format(a.epoch))
+        if not src.is_file():
+            print(f"{m}: no {src}, skipped", file=sys.stderr)
             continue
         try:
-            print(f"{m}: {install(run, m, a.body, a.config_file, a.name)}")
+            print(f"{m}: {install(run, m, a.body, a.config_file, a.name, a.epoch)}")
         except UserError as e:  # a corrupt or foreign model.pt: one line, nothing installed
             raise SystemExit(f"install_weights: {e}") from None
     write_record(budget_record())

@@ -174,6 +174,19 @@ def test_keep_epochs_writes_each_epoch_with_its_validation(patch_file, tmp_path)
     assert any(not torch.equal(first[k], last[k]) for k in last)
     m = build_model("didymosnet")
     load_weights(m, files[0])  # an epoch file is an ordinary weights file
+    # install_weights.py --epoch ships that epoch's file with its own validation, not the run's best
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("iw", Path(__file__).parents[1] / "scripts" / "install_weights.py")
+    iw = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(iw)
+    iw.WDIR = tmp_path / "w"
+    iw.WDIR.mkdir()
+    out = iw.install(tmp_path / "r", "didymosnet", "all", name="didymosnet_x", epoch=1)
+    blob = read_weights(out)
+    assert blob["meta"]["best_val_fpr95"] == pytest.approx(rows[0]["val_fpr95"]) and blob["meta"]["selected_epoch"] == 1
+    assert all(torch.equal(first[k], blob["state_dict"][k]) for k in first)
     off = Trainer(conf(patch_file, "didymosnet", epochs=1, max_steps_per_epoch=1), tmp_path / "s", progress=False)
     off.fit()
     assert not list((tmp_path / "s").glob("epoch_*.pt"))  # off by default
