@@ -190,3 +190,38 @@ def test_keep_epochs_writes_each_epoch_with_its_validation(patch_file, tmp_path)
     off = Trainer(conf(patch_file, "didymosnet", epochs=1, max_steps_per_epoch=1), tmp_path / "s", progress=False)
     off.fit()
     assert not list((tmp_path / "s").glob("epoch_*.pt"))  # off by default
+
+
+def test_epoch_selection_script_picks_the_lowest_mean(patch_file, tmp_path):
+    # benchmarks/epoch_selection.py scores every kept epoch on other patch files and selects the lowest mean;
+    # the incumbent is scored but never selected
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    run = tmp_path / "r"
+    Trainer(conf(patch_file, "didymosnet", epochs=3, max_steps_per_epoch=2, keep_epochs=True), run, progress=False).fit()
+    bench = Path(__file__).parents[1] / "benchmarks"
+    out = tmp_path / "sel.json"
+    cmd = [sys.executable, str(bench / "epoch_selection.py"), str(run), "--model", "didymosnet", "--files", str(patch_file)]
+    cmd += [
+        "--incumbent",
+        f"inc={run / 'epoch_001.pt'}",
+        "--n-pairs",
+        "200",
+        "--out",
+        str(out),
+        "--plot",
+        str(tmp_path / "s.png"),
+    ]
+    subprocess.run(cmd, check=True, cwd=bench, capture_output=True)
+    res = json.loads(out.read_text())
+    cands = [e for e in res["entries"] if e["role"] == "candidate"]
+    assert [e["epoch"] for e in cands] == [1, 2, 3]
+    assert res["selected"] == min(cands, key=lambda e: e["mean"])["name"]
+    inc = next(e for e in res["entries"] if e["role"] == "incumbent")
+    assert inc["mean"] == pytest.approx(cands[0]["mean"])  # the same file, the same pairs
+    assert res["beats_incumbent"] == (min(e["mean"] for e in cands) < inc["mean"])
+    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [e["run_val_fpr95"] for e in cands] == pytest.approx([r["val_fpr95"] for r in rows])
+    assert (tmp_path / "s.png").stat().st_size > 0 and out.with_suffix(".md").is_file()
