@@ -299,3 +299,47 @@ def test_a_failed_command_leaves_no_empty_output_folder(fm, tmp_path, capsys):
     good = tmp_path / "made" / "f.h5"
     assert _cli("extract", tag_frames()[0], "--features", "orb", "--n-features", "50", "--out", good, "--quiet") == 0
     assert good.is_file()
+
+
+def test_extract_out_that_is_an_input_image_is_refused(tmp_path, capsys):
+    # `extract a.png --out a.png --overwrite` used to replace the image with the features file;
+    # also through a .txt list of images and for the --mask file
+    img = tmp_path / "a.png"
+    shutil.copy(tag_frames()[0], img)
+    (tmp_path / "l.txt").write_text("a.png\n")
+    mask = tmp_path / "m.png"
+    shutil.copy(tag_frames()[1], mask)
+    before = _sha(img), _sha(mask)
+    for inp, out in ((img, img), (tmp_path / "l.txt", img), (img, mask)):
+        extra = ["--mask", mask] if out == mask else []
+        assert _cli("extract", inp, "--features", "orb", "--out", out, "--overwrite", "--quiet", *extra) == 2
+        _one_line(capsys, "also an input")
+    assert (_sha(img), _sha(mask)) == before
+
+
+def test_make_patches_and_track_outputs_that_are_input_images_are_refused(tmp_path, capsys):
+    # `make-patches --homographic a.png --out a.png --overwrite` used to replace the image with the patch
+    # file; track's frames given through a .txt list were not checked
+    img, other = tmp_path / "a.png", tmp_path / "b.png"
+    shutil.copy(tag_frames()[0], img)
+    shutil.copy(tag_frames()[1], other)
+    (tmp_path / "l.txt").write_text("a.png\nb.png\n")
+    before = _sha(img)
+    assert _cli("make-patches", "--homographic", img, "--views", "2", "--out", img, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    assert _cli("make-patches", "--homographic", tmp_path / "l.txt", "--out", img, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    assert _cli("track", tmp_path / "l.txt", "--out", img, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    assert _sha(img) == before
+
+
+def test_render_overwrite_of_the_folder_that_holds_the_mesh_is_refused(tmp_path, capsys):
+    # `render --body scene/ball.obj --out scene --overwrite` used to delete the mesh with the old scene
+    import trimesh  # the [test] extra installs [render]
+    sc = tmp_path / "sc"
+    (sc / "images").mkdir(parents=True)
+    trimesh.creation.icosphere(2, radius=1.0).export(sc / "ball.obj")
+    assert _cli("render", "--body", sc / "ball.obj", "--n-images", "2", "--size", "48", "--out", sc, "--overwrite") == 2
+    _one_line(capsys, "holds the input")
+    assert (sc / "ball.obj").is_file()

@@ -107,11 +107,15 @@ def check_writable(path, folder: bool = False) -> None:
 
 
 def check_not_input(
-    outputs, inputs, suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif")
+    outputs,
+    inputs,
+    suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif"),
+    replaced_folders=False,
 ) -> None:
     """UserError when an output path (None: not given) is one of the command's inputs, or an
     existing image (``suffixes``) directly inside an input folder, or one that an input glob matches:
-    the run would replace what it reads."""
+    the run would replace what it reads. ``replaced_folders``: the outputs are folders that the run
+    replaces as a whole (``atomic_dir``), so an input anywhere inside one is refused too."""
     import glob
 
     ins = []
@@ -129,6 +133,8 @@ def check_not_input(
         for i in ins:
             if r == i or (i.is_dir() and r.parent == i and r.is_file() and r.suffix.lower() in suffixes):
                 raise UserError(f"the output {o} is also an input; give another output name")
+            if replaced_folders and r.is_dir() and r in i.parents:
+                raise UserError(f"the output folder {o} holds the input {i}, and would replace it; give another output")
 
 
 def _fsync(path: Path) -> None:

@@ -94,10 +94,21 @@ def add_arguments(p):
 def run(args) -> int:
     import json
     import sys
+    from pathlib import Path
 
     from ..errors import UserError
     from ..patches.build import format_stats, make_patches
 
+    from ..outputs import check_not_input
+
+    ins = list(args.scenes)
+    if args.homographic or args.sfm:  # the image files themselves (folders, globs, .txt lists expanded)
+        from ..tools.images import collect_images
+
+        ins += sorted({it.path for it in collect_images(args.scenes)[0]})
+    if args.mask is not None and Path(args.mask).is_file():
+        ins.append(args.mask)
+    check_not_input((args.out,), ins)  # with --overwrite the patch file would replace an input
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     common = {
         "detector": args.detector,

@@ -104,6 +104,8 @@ def run(args) -> int:
     else:
         if not args.body or not args.out:
             raise UserError("give --body NAME|MESH and --out DIR (or --scene DIR --mesh FILE --depth-only)")
+        if args.overwrite:  # the scene folder is replaced as a whole: a mesh file inside it would go too
+            check_not_input((args.out,), (args.body,), replaced_folders=True)
         from ..scenes.presets import preset_conf
         from ..scenes.shapes import BODIES
 

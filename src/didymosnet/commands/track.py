@@ -48,10 +48,13 @@ def run(args) -> int:
 
     from ..outputs import check_not_input, check_output
 
-    check_not_input((args.out, args.plot), args.inputs)
+    from ..tools.images import collect_images
+
+    frames_in = sorted({it.path for it in collect_images(args.inputs)[0]})  # .txt lists expanded
+    check_not_input((args.out, args.plot), [*args.inputs, *frames_in])
     check_output(args.out, args.overwrite)  # before the long part (also: writable); written atomically at the end
     if args.plot:
-        check_not_input((Path(args.plot) / "tracks.png",), args.inputs)
+        check_not_input((Path(args.plot) / "tracks.png",), [*args.inputs, *frames_in])
         check_output(Path(args.plot) / "tracks.png", True)
     mask = resolve_mask(args.mask, args.inputs)
     ext = make_extractor(args.features, args.n_features, args.weights)

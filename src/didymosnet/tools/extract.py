@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from ..outputs import partial_path
+from ..outputs import check_not_input, partial_path
 from ..extractors import N_FEATURES, make_extractor
 from ..features import h5files
 from ..features.masks import check_mask, load_mask
@@ -74,6 +74,8 @@ def extract_features(
     h5files.resolve_out(out, overwrite)
     check_mask(mask)
     items, root = collect_images(inputs)
+    mask_file = [mask] if mask is not None and Path(mask).is_file() else []
+    check_not_input((out,), [*{it.path for it in items}, *mask_file])  # --overwrite would replace an input
     ext = make_extractor(feature, n_features, weights, superpoint_weights=superpoint_weights, allow_random=allow_random)
     version = ext.version
     res = ExtractResult(out)
