@@ -337,9 +337,27 @@ def test_make_patches_and_track_outputs_that_are_input_images_are_refused(tmp_pa
 def test_render_overwrite_of_the_folder_that_holds_the_mesh_is_refused(tmp_path, capsys):
     # `render --body scene/ball.obj --out scene --overwrite` used to delete the mesh with the old scene
     import trimesh  # the [test] extra installs [render]
+
     sc = tmp_path / "sc"
     (sc / "images").mkdir(parents=True)
     trimesh.creation.icosphere(2, radius=1.0).export(sc / "ball.obj")
     assert _cli("render", "--body", sc / "ball.obj", "--n-images", "2", "--size", "48", "--out", sc, "--overwrite") == 2
     _one_line(capsys, "holds the input")
     assert (sc / "ball.obj").is_file()
+
+
+def test_an_output_that_is_the_weights_file_is_refused(tmp_path, capsys):
+    # `export M --weights w.pt --out w.pt --overwrite` used to replace the weights with the deploy file
+    from didymosnet.defaults import WEIGHTS_DIR
+
+    w = tmp_path / "w.pt"
+    shutil.copy(WEIGHTS_DIR / "didymosnet_pm.pt", w)
+    before = _sha(w)
+    assert _cli("export", "didymosnet_pm", "--weights", w, "--out", w, "--overwrite") == 2
+    _one_line(capsys, "also an input")
+    img = tag_frames()[0]
+    assert _cli("extract", img, "--features", "fast+didymosnet_pm", "--weights", w, "--out", w, "--overwrite") == 2
+    _one_line(capsys, "also an input")
+    assert _cli("match-images", img, tag_frames()[1], "--weights", w, "--json", w) == 2
+    _one_line(capsys, "also an input")
+    assert _sha(w) == before

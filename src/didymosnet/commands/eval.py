@@ -109,7 +109,8 @@ def run(args) -> int:
 
     def check_outputs(inputs, table):  # before the work: a bad output path fails now, not after the run
         outs = (args.json, table, getattr(args, "plots", None))
-        check_not_input(outs, inputs)
+        weights = (getattr(args, "weights", None), getattr(args, "superpoint_weights", None))
+        check_not_input(outs, [*inputs, *weights])
         for o, folder in zip(outs, (False, False, True)):
             if o is not None:
                 check_writable(o, folder=folder)

@@ -21,8 +21,9 @@ def run(args) -> int:
 
     from ..engine.export import export
     from ..engine.format import read
-    from ..outputs import check_output
+    from ..outputs import check_not_input, check_output
 
+    check_not_input((args.out,), (args.weights,))  # --overwrite would replace the weights it reads
     check_output(args.out, args.overwrite)
 
     with warnings.catch_warnings(record=True) as caught:

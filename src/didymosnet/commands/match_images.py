@@ -43,7 +43,7 @@ def run(args) -> int:
     from ..outputs import check_not_input, check_writable, write_text
     from ..tools.matching import match_image_pair
 
-    check_not_input((args.plot, args.json), (args.image0, args.image1))
+    check_not_input((args.plot, args.json), (args.image0, args.image1, args.weights, args.mask))
     for out in (args.plot, args.json):
         if out is not None:
             check_writable(out)  # a folder, a file as parent, no write access: one line, before the work

@@ -51,7 +51,7 @@ def run(args) -> int:
     from ..tools.images import collect_images
 
     frames_in = sorted({it.path for it in collect_images(args.inputs)[0]})  # .txt lists expanded
-    check_not_input((args.out, args.plot), [*args.inputs, *frames_in])
+    check_not_input((args.out, args.plot), [*args.inputs, *frames_in, args.weights, args.mask])
     check_output(args.out, args.overwrite)  # before the long part (also: writable); written atomically at the end
     if args.plot:
         check_not_input((Path(args.plot) / "tracks.png",), [*args.inputs, *frames_in])
