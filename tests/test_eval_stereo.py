@@ -34,7 +34,7 @@ def _chance_precision(scene, out, n_pairs):
     vals = []
     from didymosnet.patches.correspond import image_keypoints, correspond_pair
 
-    with h5py.File(out / "cache" / sd.key / "sift-n500.h5", "r") as f:
+    with h5py.File(out / "cache" / sd.cache_key / "sift-n500.h5", "r") as f:
         for a, b, _, _ in pairs:
             kpa, _ = es.read_cached_features(f, sd.name(a))
             kpb, _ = es.read_cached_features(f, sd.name(b))
@@ -126,6 +126,31 @@ def test_feature_cache_reused_and_invalidated(scene, tmp_path):
     es.export_features(sd, ids, get_extractor("sift", n_features=100, contrast_threshold=0.02), 100, tmp_path)
     with h5py.File(p, "r") as f:
         assert f.attrs["config_hash"] != h0 and "marker" not in f[sd.name(ids[0])].attrs
+
+
+def test_same_named_scenes_do_not_share_cached_features(scene, tmp_path):
+    # the cache used to be keyed by the folder name alone: a second scene "x" in another folder read the
+    # first one's features. Now each scene has its own cache folder, so the features are its own
+    import cv2
+
+    from didymosnet.extractors import get_extractor
+
+    a, b = tmp_path / "one" / "x", tmp_path / "two" / "x"
+    shutil.copytree(scene, a)
+    shutil.copytree(scene, b)
+    sa, sb = es.SceneData(a), es.SceneData(b)
+    i = sb.ids[0]
+    img = sb.scene.image_path(i)
+    cv2.imwrite(str(img), np.ascontiguousarray(cv2.imread(str(img), cv2.IMREAD_GRAYSCALE)[::-1]))  # b's image differs
+    assert sa.key == sb.key and sa.cache_key != sb.cache_key
+    ext = get_extractor("sift", n_features=100)
+    pa = es.export_features(sa, [i], ext, 100, tmp_path / "c")
+    pb = es.export_features(sb, [i], ext, 100, tmp_path / "c")
+    assert pa != pb
+    with h5py.File(pa, "r") as fa, h5py.File(pb, "r") as fb:
+        ka, kb = fa[sa.name(i)]["keypoints"][()], fb[sb.name(i)]["keypoints"][()]
+    assert ka.shape != kb.shape or not np.allclose(ka, kb)
+    assert es.SceneData(a).cache_key == sa.cache_key  # stable: the same scene finds its cache again
 
 
 def test_scene_without_depth_points_to_render_depth_only(scene, tmp_path):

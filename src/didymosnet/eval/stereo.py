@@ -3,7 +3,8 @@
 Two passes, as glue-factory does:
 
 1. **export** (:func:`export_features`): per (scene, feature, n) detect ≤ n keypoints in every
-   image used by a pair and describe them; stored in ``<out>/cache/<scene>/<feature>-n<n>.h5``
+   image used by a pair and describe them; stored in ``<out>/cache/<scene>-<fingerprint>/<feature>-n<n>.h5``
+   (``SceneData.cache_key``: same-named scenes of other folders get their own files)
    in the layout of ``extract`` (:mod:`didymosnet.features.h5files`: one group per image name,
    descriptors (D, N) as hloc, plus ``angles`` and ``octaves``) with a ``config_hash``
    attribute over the extractor name, its resolved options, its version string (weights
@@ -244,11 +245,11 @@ PAIR_CHUNK = 16  # pairs per Dask task
 
 
 def export_features(sd: SceneData, image_ids, ext, n: int, cache_dir, log=None, client=None, ext_args=None) -> Path:
-    """Pass 1: features of ``image_ids`` into ``cache_dir/<scene>/<feature>-n<n>.h5`` (module docstring);
+    """Pass 1: features of ``image_ids`` into ``cache_dir/<cache_key>/<feature>-n<n>.h5`` (module docstring);
     images already stored under the same config hash are skipped, another hash rewrites the file."""
     cfg = extractor_config(ext, n)
     h = config_hash(cfg)
-    path = Path(cache_dir) / sd.key / f"{ext.name.replace('+', '_')}-n{n}.h5"
+    path = Path(cache_dir) / sd.cache_key / f"{ext.name.replace('+', '_')}-n{n}.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_file():
         try:

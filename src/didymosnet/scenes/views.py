@@ -65,10 +65,24 @@ def visible(X: np.ndarray, view: View, occlusion_tol: float = 0.01, use_mask: bo
     return uv, code
 
 
+def _fingerprint(root: Path) -> str:
+    """sha256[:12] of a scene's resolved path and of its top-level model files (cameras, images, scene.json)."""
+    import hashlib
+
+    h = hashlib.sha256(str(root.resolve()).encode())
+    for f in sorted(root.iterdir()):
+        if f.is_file() and (f.stem in ("cameras", "images") or f.name == "scene.json"):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
 class SceneData:
     """A loaded scene with cached views (depth, mask) by image id; checks depth up front.
 
-    ``key``: the scene folder name (``<body>_c01`` for chunk folders ``c00``…)."""
+    ``key``: the scene folder name (``<body>_c01`` for chunk folders ``c00``…), for tables and logs;
+    ``cache_key``: ``key`` plus a fingerprint of the scene (its resolved path and its camera, image and
+    ``scene.json`` files), so that two scenes of the same folder name never share cached features."""
 
     def __init__(self, path):
         from . import load_scene
@@ -80,6 +94,7 @@ class SceneData:
             self.scene.load_depth(self.ids[0])  # UserError → `didymosnet render ... --depth-only`
         self._views = {}
         self.key = self.path.name if self.path.name not in ("c00", "c01", "c02") else f"{self.path.parent.name}_{self.path.name}"
+        self.cache_key = f"{self.key}-{_fingerprint(self.path)}"
 
     def name(self, i) -> str:
         return self.scene.names[i] if isinstance(self.scene.names, dict) else str(self.scene.image_path(i).name)
