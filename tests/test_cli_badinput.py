@@ -361,3 +361,91 @@ def test_an_output_that_is_the_weights_file_is_refused(tmp_path, capsys):
     assert _cli("match-images", img, tag_frames()[1], "--weights", w, "--json", w) == 2
     _one_line(capsys, "also an input")
     assert _sha(w) == before
+
+
+@pytest.fixture(scope="module")
+def tiny_scene(tmp_path_factory):
+    sc = tmp_path_factory.mktemp("sc") / "sc"
+    assert _cli("render", "--body", "bennu", "--n-images", "3", "--size", "64", "--out", sc, "--quiet") == 0
+    return sc
+
+
+def _tree_sha(root):
+    return {p.relative_to(root): _sha(p) for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_outputs_inside_an_input_scene_are_refused(tiny_scene, tmp_path, capsys):
+    # found by a sweep (session 23): these replaced a scene's model file, image, depth or mask
+    sc = tiny_scene
+    before = _tree_sha(sc)
+    img = sorted((sc / "images").iterdir())[0]
+    mask = sorted((sc / "masks").iterdir())[0]
+    depth = sorted((sc / "depth").iterdir())[0]
+    cases = [
+        ["make-patches", sc, "--n-features", "50", "--workers", "1", "--out", sc / "scene.json", "--overwrite"],
+        ["make-patches", sc, "--n-features", "50", "--workers", "1", "--out", depth, "--overwrite"],
+        ["eval", "stereo", sc, "--features", "sift", "--n-features", "50", "--max-pairs", "1", "--json", img],
+        ["eval", "stereo", sc, "--features", "sift", "--n-features", "50", "--json", tmp_path / "s.json", "--table", mask],
+        ["render", "--scene", sc, "--contact-sheet", mask],
+    ]
+    for c in cases:
+        assert _cli(*c) == 2, c
+        _one_line(capsys, "also an input")
+    assert _tree_sha(sc) == before
+
+
+def test_outputs_over_weights_files_are_refused(tmp_path, capsys):
+    from didymosnet.defaults import WEIGHTS_DIR
+
+    w = tmp_path / "w"
+    w.mkdir()
+    shutil.copy(WEIGHTS_DIR / "didymosnet_pm.pt", w / "didymosnet_pm.pt")
+    before = _sha(w / "didymosnet_pm.pt")
+    p = tmp_path / "p.h5"
+    p.write_bytes(b"")
+    assert _cli("eval", "patches", p, "--models", "didymosnet_pm", "--weights-dir", w, "--json", w / "didymosnet_pm.pt") == 2
+    _one_line(capsys, "also an input")
+    assert _sha(w / "didymosnet_pm.pt") == before
+    # the package's own weights folder is never an output (its default files are what the tools read)
+    new = WEIGHTS_DIR / "not_a_weights_file.h5"
+    assert _cli("extract", tag_frames()[0], "--features", "orb", "--out", new, "--quiet") == 2
+    _one_line(capsys, "shipped weights folder")
+    assert not new.exists()
+
+
+def test_train_refuses_to_write_over_what_it_reads(tmp_path, capsys):
+    import yaml
+    from synthpatches import make_patch_file
+
+    from didymosnet.defaults import WEIGHTS_DIR
+
+    pf = make_patch_file(tmp_path / "p.h5", n_tracks=60, per_track=3)
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(WEIGHTS_DIR / "didymosnet.pt", run / "model.pt")
+    base = {"model": "didymosnet", "data": {"train": str(pf), "val_fraction": 0.2, "val_pairs": 50}}
+    base["train"] = {"epochs": 1, "max_steps_per_epoch": 1, "batch_pairs": 16, "threads": 1}
+
+    warm = tmp_path / "warm.yaml"
+    warm.write_text(yaml.safe_dump({**base, "init": {"weights": str(run / "model.pt")}}))
+    assert _cli("train", warm, "--run-dir", run, "--quiet") == 2  # the warm start would be overwritten
+    _one_line(capsys, "--run-dir")
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(yaml.safe_dump(base))
+    assert _cli("train", plain, "--run-dir", run, "--quiet") == 2  # someone's model.pt, no checkpoint
+    _one_line(capsys, "no checkpoint")
+    own = tmp_path / "own"
+    own.mkdir()
+    (own / "config.yaml").write_text("# my notes\n" + yaml.safe_dump(base))
+    text = (own / "config.yaml").read_text()
+    assert _cli("train", own / "config.yaml", "--run-dir", own, "--quiet") == 2
+    _one_line(capsys, "own record")
+    assert (own / "config.yaml").read_text() == text
+    assert _sha(run / "model.pt") == _sha(WEIGHTS_DIR / "didymosnet.pt")
+
+
+def test_track_plot_and_out_the_same_path(tmp_path, capsys):
+    t = tmp_path / "t.h5"
+    assert _cli("track", *tag_frames()[:2], "--features", "orb", "--out", t, "--plot", t, "--quiet") == 2
+    _one_line(capsys, "same path")
+    assert not t.exists()

@@ -91,7 +91,11 @@ def check_writable(path, folder: bool = False) -> None:
     so that a bad output path fails before a long computation, not after it."""
     import tempfile
 
+    from .defaults import WEIGHTS_DIR
+
     path = Path(path)
+    if path.resolve() == WEIGHTS_DIR or WEIGHTS_DIR in path.resolve().parents:
+        raise UserError(f"{path} is in the package's shipped weights folder; write it elsewhere")
     check_parent(path)
     if path.exists():
         if folder and not path.is_dir():
@@ -109,7 +113,7 @@ def check_writable(path, folder: bool = False) -> None:
 def check_not_input(
     outputs,
     inputs,
-    suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif"),
+    suffixes=(".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fits", ".fit", ".gif", ".npy"),
     replaced_folders=False,
 ) -> None:
     """UserError when an output path (None: not given) is one of the command's inputs, or an

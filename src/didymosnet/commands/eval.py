@@ -109,7 +109,10 @@ def run(args) -> int:
 
     def check_outputs(inputs, table):  # before the work: a bad output path fails now, not after the run
         outs = (args.json, table, getattr(args, "plots", None))
-        weights = (getattr(args, "weights", None), getattr(args, "superpoint_weights", None))
+        weights = [getattr(args, "weights", None), getattr(args, "superpoint_weights", None)]
+        wdir = getattr(args, "weights_dir", None)
+        if wdir and Path(wdir).is_dir():
+            weights += sorted(Path(wdir).glob("*.pt"))
         check_not_input(outs, [*inputs, *weights])
         for o, folder in zip(outs, (False, False, True)):
             if o is not None:
@@ -150,7 +153,9 @@ def run(args) -> int:
             raise UserError(f"--weights-dir {args.weights_dir}: no such folder")
         if args.superpoint_weights and not Path(args.superpoint_weights).is_file():
             raise UserError(f"--superpoint-weights {args.superpoint_weights}: no such file")
-        check_outputs(args.scenes, args.table or str(Path(args.json).with_suffix(".md")))
+        from ..scenes import scene_inputs
+
+        check_outputs([p for s in args.scenes for p in scene_inputs(s)], args.table or str(Path(args.json).with_suffix(".md")))
         conf = stereo.StereoConf(
             max_perspective=args.max_perspective,
             min_overlap=args.min_overlap,

@@ -106,6 +106,10 @@ def run(args) -> int:
         from ..tools.images import collect_images
 
         ins += sorted({it.path for it in collect_images(args.scenes)[0]})
+    else:  # the scenes' model files, images, depth and masks
+        from ..scenes import scene_inputs
+
+        ins += [p for s in args.scenes for p in scene_inputs(s)]
     if args.mask is not None and Path(args.mask).is_file():
         ins.append(args.mask)
     check_not_input((args.out,), ins)  # with --overwrite the patch file would replace an input

@@ -81,7 +81,9 @@ def run(args) -> int:
     if args.contact_sheet:  # before any rendering, so that a bad sheet path replaces no scene
         if Path(args.contact_sheet).suffix.lower() not in SHEET_SUFFIXES:
             raise UserError(f"--contact-sheet {args.contact_sheet}: give an image file name ({', '.join(SHEET_SUFFIXES)})")
-        scenes = [Path(d) / "images" for d in (args.scene, args.out) if d is not None]  # a scene's images
+        from ..scenes import scene_inputs
+
+        scenes = [p for d in (args.scene, args.out) if d is not None for p in scene_inputs(d)[1:]]  # not the root
         check_not_input((args.contact_sheet,), (*scenes, args.mesh))
         check_writable(args.contact_sheet)
 

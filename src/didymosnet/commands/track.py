@@ -46,15 +46,19 @@ def run(args) -> int:
     from ..features.masks import load_mask
     from ..tools.tracking import track_sequence, track_stats, write_tracks
 
+    from ..errors import UserError
     from ..outputs import check_not_input, check_output
 
     from ..tools.images import collect_images
 
     frames_in = sorted({it.path for it in collect_images(args.inputs)[0]})  # .txt lists expanded
-    check_not_input((args.out, args.plot), [*args.inputs, *frames_in, args.weights, args.mask])
+    if args.plot is not None and Path(args.plot).resolve() == Path(args.out).resolve():
+        raise UserError("--plot DIR and --out FILE are the same path; give two")
+    reads = [*args.inputs, *frames_in, args.weights, args.mask]
+    check_not_input((args.out, args.plot), reads)
     check_output(args.out, args.overwrite)  # before the long part (also: writable); written atomically at the end
     if args.plot:
-        check_not_input((Path(args.plot) / "tracks.png",), [*args.inputs, *frames_in])
+        check_not_input((Path(args.plot) / "tracks.png",), reads)
         check_output(Path(args.plot) / "tracks.png", True)
     mask = resolve_mask(args.mask, args.inputs)
     ext = make_extractor(args.features, args.n_features, args.weights)

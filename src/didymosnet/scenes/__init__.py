@@ -6,7 +6,7 @@ ranges along the ray, not z-depth. See docs/scenes.md.
 """
 
 from . import geometry
-from .scene import Camera, Scene, load_scene
+from .scene import Camera, Scene, load_scene, scene_inputs
 from .writer import SceneWriter, make_tracks
 
-__all__ = ["Scene", "load_scene", "Camera", "geometry", "SceneWriter", "make_tracks"]
+__all__ = ["Scene", "load_scene", "scene_inputs", "Camera", "geometry", "SceneWriter", "make_tracks"]

@@ -269,3 +269,18 @@ def load_scene(path) -> Scene:
             raise UserError(f"{mp}: invalid JSON ({e})") from None
         check_meta(meta, mp)
     return Scene(root, model, meta)
+
+
+def scene_inputs(root) -> list[Path]:
+    """What a scene reader reads of the scene folder ``root``: its model files (``cameras``, ``images``,
+    ``points3D`` .bin/.txt, ``scene.json``) and its ``images``, ``depth`` and ``masks`` folders, for
+    :func:`didymosnet.outputs.check_not_input` (an output that would replace one of them is refused)."""
+    root = Path(root)
+    if not root.is_dir():
+        return [root]
+    model = [
+        p
+        for p in sorted(root.iterdir())
+        if p.is_file() and (p.stem in ("cameras", "images", "points3D") or p.name == "scene.json")
+    ]
+    return [root, *model, *(root / d for d in ("images", "depth", "masks") if (root / d).is_dir())]
