@@ -128,7 +128,7 @@ def _plot(rows: list[dict], best: dict | None, path: Path, model: str) -> None:
     import matplotlib.ticker
 
     ep = [r for r in rows if "epoch" in r]
-    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=120)
+    fig, ax = plt.subplots(figsize=(8.8, 3.8), dpi=120)
     x = [r["epoch"] for r in ep]
     ax.plot(x, [r["run_val_fpr95"] for r in ep], "o--", color="0.5", label="run's own validation (training renders)")
     ax.plot(x, [r["mean"] for r in ep], "o-", color="C0", label="mean over the validation files (other renders)")
@@ -138,7 +138,7 @@ def _plot(rows: list[dict], best: dict | None, path: Path, model: str) -> None:
             color=f"C{k + 1}",
             ls={"check": ":", "reference": "-."}.get(r["role"], "-"),
             lw=1,
-            label=f"{r['name']} ({r['role']}): {r['mean']:.2f}",
+            label=f"{r['name']} ({r['role']}{', selected' if r is best else ''}): {r['mean']:.2f}",
         )
     if best is not None and "epoch" in best:
         ax.plot([best["epoch"]], [best["mean"]], "*", ms=14, color="C3", label=f"selected: {best['name']}")
@@ -147,7 +147,7 @@ def _plot(rows: list[dict], best: dict | None, path: Path, model: str) -> None:
     ax.set_ylabel("FPR95 (%)")
     ax.set_title(f"{model}: epoch selection")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
