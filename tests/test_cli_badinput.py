@@ -449,3 +449,35 @@ def test_track_plot_and_out_the_same_path(tmp_path, capsys):
     assert _cli("track", *tag_frames()[:2], "--features", "orb", "--out", t, "--plot", t, "--quiet") == 2
     _one_line(capsys, "same path")
     assert not t.exists()
+
+
+def test_list_pairs_and_camera_model_outputs_are_refused(fm, tiny_scene, tmp_path, capsys):
+    # found by the session-23 sweep: the .txt image list, the --pairs file and the --camera model's files
+    lst = tmp_path / "l.txt"
+    lst.write_text("\n".join(str(p) for p in tag_frames()[:2]) + "\n")
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text(f"{tag_frames()[0].name} {tag_frames()[1].name}\n")
+    before = _sha(lst), _sha(pairs), _tree_sha(tiny_scene)
+    assert _cli("extract", lst, "--features", "orb", "--out", lst, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    assert _cli("match", fm[0], "--pairs", pairs, "--out", pairs, "--overwrite", "--quiet") == 2
+    _one_line(capsys, "also an input")
+    cam = ["--camera", tiny_scene]
+    assert (
+        _cli("match", fm[0], "--exhaustive", "--verify", "essential", *cam, "--out", tiny_scene / "cameras.bin", "--overwrite")
+        == 2
+    )
+    _one_line(capsys, "also an input")
+    assert _cli("to-colmap", fm[0], fm[1], *cam, "--database", tiny_scene / "images.bin", "--overwrite") == 2
+    _one_line(capsys, "also an input")
+    assert (_sha(lst), _sha(pairs), _tree_sha(tiny_scene)) == before
+
+
+def test_render_into_a_folder_of_other_files_needs_overwrite(tmp_path, capsys):
+    # it used to write the scene among (and over) the user's files without --overwrite
+    d = tmp_path / "proj"
+    (d / "images").mkdir(parents=True)
+    (d / "images" / "000000.png").write_bytes(b"mine")
+    assert _cli("render", "--body", "bennu", "--n-images", "2", "--size", "48", "--out", d, "--quiet") == 2
+    _one_line(capsys, "not a scene")
+    assert (d / "images" / "000000.png").read_bytes() == b"mine"

@@ -55,6 +55,11 @@ def run(args) -> int:
     has_k = args.camera is not None or any(getattr(args, k) is not None for k in ("fx", "fy", "cx", "cy"))
     if has_k and args.verify != "essential":
         raise UserError("intrinsics (--camera, --fx …) are used only by --verify essential")
+    if args.camera is not None:  # its model files are inputs too
+        from ..outputs import check_not_input
+        from ..scenes import scene_inputs
+
+        check_not_input((args.out,), scene_inputs(args.camera))
     K = read_intrinsics(args.camera, args.fx, args.fy, args.cx, args.cy)
     r = match_features(
         args.features,

@@ -31,6 +31,11 @@ def run(args) -> int:
     from ..tools.colmap_export import export_colmap
     from ..tools.matching import read_intrinsics
 
+    if args.camera is not None:  # its model files are inputs too
+        from ..outputs import check_not_input
+        from ..scenes import scene_inputs
+
+        check_not_input((args.database,), scene_inputs(args.camera))
     K = read_intrinsics(args.camera, args.fx, args.fy, args.cx, args.cy)
     n = export_colmap(args.features, args.matches, args.database, K, args.overwrite)
     print(

@@ -415,9 +415,14 @@ def render_scene(
         else "Hapke (1984, 2002), double Henyey-Greenstein, shadow-hiding opposition surge",
     )
     out = Path(out)
-    if (out / "cameras.bin").exists() or (out / "cameras.txt").exists():
+    is_scene = (out / "cameras.bin").exists() or (out / "cameras.txt").exists()
+    # a folder with other files (not an interrupted render, which has its work folder) is someone's data
+    mesh = Path(str(body)).resolve()
+    others = not is_scene and out.is_dir() and not (out / WORK).is_dir() and any(p.resolve() != mesh for p in out.iterdir())
+    if is_scene or others:
         if not overwrite:
-            raise UserError(f"{out}: already holds a scene (use --overwrite to replace it)")
+            what = "a scene" if is_scene else "files that are not a scene"
+            raise UserError(f"{out}: already holds {what} (use --overwrite to replace it, or another --out)")
         # --overwrite: render beside it and swap the folders when complete (didymosnet.outputs),
         # so a failed re-render leaves the old scene as it was
         from ..outputs import atomic_dir

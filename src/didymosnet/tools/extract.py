@@ -75,7 +75,8 @@ def extract_features(
     check_mask(mask)
     items, root = collect_images(inputs)
     mask_file = [mask] if mask is not None and Path(mask).is_file() else []
-    reads = [*{it.path for it in items}, *mask_file, weights, superpoint_weights]
+    reads = [*([inputs] if isinstance(inputs, (str, Path)) else inputs), *{it.path for it in items}]
+    reads += [*mask_file, weights, superpoint_weights]
     check_not_input((out,), reads)  # --overwrite would replace an input
     ext = make_extractor(feature, n_features, weights, superpoint_weights=superpoint_weights, allow_random=allow_random)
     version = ext.version

@@ -161,7 +161,7 @@ def match_features(
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out)
     h5files.resolve_out(out, overwrite)
-    check_not_input((out,), (features,))
+    check_not_input((out,), (features, pairs))
     if h5files.is_matches_file(features):
         raise UserError(f"{features} is a matches file; give the features file that `didymosnet extract` wrote")
     with h5files.open_h5(features) as ff:
