@@ -42,6 +42,21 @@ def test_shipped_file_loads(name):
         assert torch.allclose(d.norm(dim=1), torch.ones(3), atol=1e-5)
 
 
+@pytest.mark.parametrize("path", sorted(WEIGHTS_DIR.glob("*.pt")), ids=lambda p: p.stem)
+def test_every_weights_file_loads_into_its_model(path):
+    """Each shipped file (the Bennu-only ones, the universal ones and their versions) loads strictly into the
+    model its header names, is under 5 MB and describes patches."""
+    from didymosnet.models import build_model
+    from didymosnet.models.zoo import load_weights, read_weights
+
+    assert path.stat().st_size < 5 * 1024 * 1024
+    net = build_model(read_weights(path)["model"])
+    load_weights(net, path)
+    with torch.inference_mode():
+        d = net.eval()(torch.rand(2, 1, 32, 32))
+    assert d.shape == (2, net.spec.dim) and torch.isfinite(d).all()
+
+
 def test_universal_file_resolves_and_loads():
     from didymosnet.extractors import load_describer
     from didymosnet.extractors.describer import Unavailable
