@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
 
 from _common import write_results
@@ -64,8 +63,8 @@ def main() -> None:
             raise SystemExit(f"epoch_selection.py: {f}: no such patch file")
     rows = []
     for f in epochs:
-        val = json.loads(read_weights(f)["meta"].get("epoch_val") or "{}")
-        e = int(re.search(r"(\d+)", f.stem).group(1))
+        meta = read_weights(f)["meta"]
+        val, e = json.loads(meta.get("epoch_val") or "{}"), int(meta["epochs_done"])
         rows.append(
             {
                 "name": f"epoch {e}",

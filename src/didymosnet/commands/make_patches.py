@@ -102,10 +102,10 @@ def run(args) -> int:
     from ..outputs import check_not_input
 
     ins = list(args.scenes)
-    if args.homographic or args.sfm:  # the image files themselves (folders, globs, .txt lists expanded)
-        from ..tools.images import collect_images
+    if args.homographic or args.sfm:  # the images of .txt lists too
+        from ..tools.images import listed_images
 
-        ins += sorted({it.path for it in collect_images(args.scenes)[0]})
+        ins += listed_images(args.scenes)
     else:  # the scenes' model files, images, depth and masks
         from ..scenes import scene_inputs
 

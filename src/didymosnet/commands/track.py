@@ -49,9 +49,9 @@ def run(args) -> int:
     from ..errors import UserError
     from ..outputs import check_not_input, check_output
 
-    from ..tools.images import collect_images
+    from ..tools.images import listed_images
 
-    frames_in = sorted({it.path for it in collect_images(args.inputs)[0]})  # .txt lists expanded
+    frames_in = listed_images(args.inputs)
     if args.plot is not None and Path(args.plot).resolve() == Path(args.out).resolve():
         raise UserError("--plot DIR and --out FILE are the same path; give two")
     reads = [*args.inputs, *frames_in, args.weights, args.mask]

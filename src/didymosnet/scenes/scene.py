@@ -278,9 +278,11 @@ def scene_inputs(root) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         return [root]
-    model = [
-        p
-        for p in sorted(root.iterdir())
-        if p.is_file() and (p.stem in ("cameras", "images", "points3D") or p.name == "scene.json")
-    ]
-    return [root, *model, *(root / d for d in ("images", "depth", "masks") if (root / d).is_dir())]
+    return [root, *scene_model_files(root), *(root / d for d in ("images", "depth", "masks") if (root / d).is_dir())]
+
+
+def scene_model_files(root) -> list[Path]:
+    """The model files of the scene folder ``root``: ``cameras``, ``images``, ``points3D`` (.bin/.txt) and
+    ``scene.json``, sorted."""
+    model = ("cameras", "images", "points3D")
+    return [p for p in sorted(Path(root).iterdir()) if p.is_file() and (p.stem in model or p.name == "scene.json")]

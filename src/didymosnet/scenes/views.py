@@ -66,14 +66,15 @@ def visible(X: np.ndarray, view: View, occlusion_tol: float = 0.01, use_mask: bo
 
 
 def _fingerprint(root: Path) -> str:
-    """sha256[:12] of a scene's resolved path and of its top-level model files (cameras, images, scene.json)."""
+    """sha256[:12] of a scene's resolved path and of its model files (:func:`.scene.scene_model_files`)."""
     import hashlib
 
+    from .scene import scene_model_files
+
     h = hashlib.sha256(str(root.resolve()).encode())
-    for f in sorted(root.iterdir()):
-        if f.is_file() and (f.stem in ("cameras", "images") or f.name == "scene.json"):
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
+    for f in scene_model_files(root):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -81,8 +82,8 @@ class SceneData:
     """A loaded scene with cached views (depth, mask) by image id; checks depth up front.
 
     ``key``: the scene folder name (``<body>_c01`` for chunk folders ``c00``…), for tables and logs;
-    ``cache_key``: ``key`` plus a fingerprint of the scene (its resolved path and its camera, image and
-    ``scene.json`` files), so that two scenes of the same folder name never share cached features."""
+    ``cache_key``: ``key`` plus a fingerprint of the scene (its resolved path and its model files), so that
+    two scenes of the same folder name never share cached features."""
 
     def __init__(self, path):
         from . import load_scene

@@ -143,3 +143,11 @@ def to_original(xy: np.ndarray, factor: float) -> np.ndarray:
     if factor == 1.0:
         return xy
     return ((xy + 0.5) * factor - 0.5).astype(np.float32)
+
+
+def listed_images(inputs) -> list[Path]:
+    """The images named in the ``.txt`` list inputs (folders, globs and files are inputs as given), for
+    :func:`didymosnet.outputs.check_not_input`: no frame counting, no decoding."""
+    if isinstance(inputs, (str, Path)):
+        inputs = [inputs]
+    return [q for i in inputs if str(i).lower().endswith(".txt") for q in list_images(i)]
